@@ -1,0 +1,4 @@
+//! One module per `serocs` subcommand.
+
+pub(crate) mod predict_eval;
+pub(crate) mod train;

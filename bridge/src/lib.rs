@@ -1,0 +1,10 @@
+//! # serocs-bridge
+//!
+//! Everything in serocs that touches the outside world: the plots and reports of the
+//! studies. Later modules: the FANUC simple_message link and its simulated controller,
+//! LCM telemetry, the ROS 1 shim and MCAP recording.
+//!
+//! Protocols are written sans-IO (types → codec → state machine taking `now`) with a thin
+//! transport over std sockets and threads on top.
+
+pub mod report;

@@ -1,0 +1,36 @@
+//! `serocs`: the command-line entry point. Each subcommand lives in `cmd/<name>.rs`.
+
+use clap::{Parser, Subcommand};
+
+mod cmd;
+
+/// serocs: safe and efficient human–robot collaboration (SERoCS) with human motion prediction.
+#[derive(Debug, Parser)]
+#[command(name = "serocs", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Train the offline models (linear regression and neural network) on a data set.
+    Train(cmd::train::Args),
+    /// Evaluate every predictor on held-out trials and write the Table I counterpart.
+    PredictEval(cmd::predict_eval::Args),
+}
+
+fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Train(args) => cmd::train::run(args),
+        Command::PredictEval(args) => cmd::predict_eval::run(args),
+    }
+}

@@ -1,0 +1,1 @@
+//! Reports and plots (Markdown tables, SVG figures) written by the study commands.

@@ -1,0 +1,1 @@
+//! Trajectory data sets. Filled by the predictors issue.

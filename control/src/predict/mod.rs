@@ -1,0 +1,1 @@
+//! Human motion predictors (§II of the paper). Filled by the predictors issue.
