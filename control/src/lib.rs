@@ -14,6 +14,8 @@
 //!   network by SGD, the semi-adaptable network), plus the no-prediction baseline.
 //! - [`data`]: trajectory data sets: the documented CSV format, the human_assembly loader and
 //!   the synthetic generator of the paper's four right-wrist motions.
+//! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
 
 pub mod data;
 pub mod predict;
+pub mod telemetry;
