@@ -17,5 +17,7 @@
 //! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
 
 pub mod data;
+pub mod metrics;
 pub mod predict;
+pub mod sim;
 pub mod telemetry;

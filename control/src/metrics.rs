@@ -1,0 +1,210 @@
+//! Safety and efficiency metrics of the closed-loop study, exactly as §IV-E of the paper.
+//!
+//! - **Safety** (eq. 11): `Safety = (1/n) Σ_i min Dist(H_i, R_i)`, the mean over frames of the
+//!   minimum human–robot distance. Higher is safer.
+//! - **Efficiency** (eq. 12): `Efficiency = D_RT / ((1/n) Σ_i Dist(R_i, T))`, where `D_RT` is the
+//!   mean robot–target distance of a human-free run of the same task. Higher is more efficient;
+//!   1 means "as close to the target as without a human".
+//! - **Prediction error** (§IV-E.1): the average distance between predicted and true future
+//!   positions over the M predicted steps, averaged over frames.
+//!
+//! Frames are the cell's ticks, which are uniformly spaced in time, so every mean below is also a
+//! time average and runs at different control rates stay comparable.
+//!
+//! Besides the paper's metrics the accumulator reports what a safety engineer asks next: the
+//! minimum distance over the trial, the share of time below `d_min`, the safety-controller
+//! intervention rate, the number of replans and the task completion time.
+
+/// Running sums over the frames of one trial. Push one frame per tick with [`push`](Self::push).
+#[derive(Debug, Clone, Default)]
+pub struct TrialAccumulator {
+    frames: u64,
+    sum_min_distance: f64,
+    min_distance: f64,
+    sum_target_distance: f64,
+    frames_below_dmin: u64,
+    interventions: u64,
+    sum_prediction_error: f64,
+    scored_predictions: u64,
+}
+
+/// What one tick contributes to the metrics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Frame {
+    /// Minimum distance between the human and the robot surfaces this frame, metres
+    /// (`min Dist(H_i, R_i)` of eq. 11). Use `f64::INFINITY` in human-free runs.
+    pub min_distance: f64,
+    /// Distance from the robot (flange) to the current task target, metres (`Dist(R_i, T)`).
+    pub target_distance: f64,
+    /// Whether the safety controller changed the command this frame.
+    pub intervened: bool,
+    /// Error of a prediction scored this frame (mean over its M steps), metres.
+    pub prediction_error: Option<f64>,
+}
+
+/// The metrics of one trial.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrialMetrics {
+    /// Frames accumulated.
+    pub frames: u64,
+    /// Eq. 11: mean over frames of the minimum human–robot distance, metres.
+    pub safety: f64,
+    /// Mean over frames of the robot–target distance, metres (the denominator of eq. 12).
+    pub mean_target_distance: f64,
+    /// Eq. 12, when a human-free reference `D_RT` was given.
+    pub efficiency: Option<f64>,
+    /// Mean prediction error over scored frames, metres (`None` without predictions).
+    pub prediction_error: Option<f64>,
+    /// Smallest human–robot distance of the trial, metres.
+    pub min_distance: f64,
+    /// Share of frames with the distance below `d_min`, in [0, 1].
+    pub share_below_dmin: f64,
+    /// Share of frames in which the safety controller intervened, in [0, 1].
+    pub intervention_rate: f64,
+}
+
+impl TrialAccumulator {
+    /// An empty accumulator.
+    pub fn new() -> Self {
+        Self {
+            min_distance: f64::INFINITY,
+            ..Self::default()
+        }
+    }
+
+    /// Adds one frame. `d_min` is the safety distance the share-below figure is taken against.
+    pub fn push(&mut self, frame: Frame, d_min: f64) {
+        self.frames += 1;
+        self.sum_min_distance += frame.min_distance;
+        self.min_distance = self.min_distance.min(frame.min_distance);
+        self.sum_target_distance += frame.target_distance;
+        if frame.min_distance < d_min {
+            self.frames_below_dmin += 1;
+        }
+        if frame.intervened {
+            self.interventions += 1;
+        }
+        if let Some(e) = frame.prediction_error.filter(|e| e.is_finite()) {
+            self.sum_prediction_error += e;
+            self.scored_predictions += 1;
+        }
+    }
+
+    /// The metrics so far. `d_rt` is the mean robot–target distance of the human-free run of the
+    /// same task (eq. 12's `D_RT`), when known.
+    pub fn finish(&self, d_rt: Option<f64>) -> TrialMetrics {
+        let n = self.frames.max(1) as f64;
+        let mean_target_distance = self.sum_target_distance / n;
+        TrialMetrics {
+            frames: self.frames,
+            safety: self.sum_min_distance / n,
+            mean_target_distance,
+            efficiency: d_rt.map(|d| efficiency(d, mean_target_distance)),
+            prediction_error: (self.scored_predictions > 0)
+                .then(|| self.sum_prediction_error / self.scored_predictions as f64),
+            min_distance: self.min_distance,
+            share_below_dmin: self.frames_below_dmin as f64 / n,
+            intervention_rate: self.interventions as f64 / n,
+        }
+    }
+}
+
+/// Eq. 12: `D_RT / mean_target_distance`. A run that sits on its target the whole time
+/// (denominator 0) is as efficient as can be measured: it returns `f64::INFINITY` only when the
+/// reference is positive, and 1 when both are 0.
+pub fn efficiency(d_rt: f64, mean_target_distance: f64) -> f64 {
+    if mean_target_distance > 0.0 {
+        d_rt / mean_target_distance
+    } else if d_rt > 0.0 {
+        f64::INFINITY
+    } else {
+        1.0
+    }
+}
+
+/// Mean and variance of a set of per-trial values, as the paper's tables report them.
+///
+/// The variance is the unbiased sample variance (divides by n − 1), the usual choice for a
+/// table of independent trials; with one value it is 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanVar {
+    /// Arithmetic mean.
+    pub mean: f64,
+    /// Sample variance (n − 1).
+    pub variance: f64,
+    /// Number of values.
+    pub n: usize,
+}
+
+impl MeanVar {
+    /// Mean and sample variance of `values` (NaN for an empty set).
+    pub fn of(values: &[f64]) -> Self {
+        let n = values.len();
+        if n == 0 {
+            return Self {
+                mean: f64::NAN,
+                variance: f64::NAN,
+                n,
+            };
+        }
+        let mean = values.iter().sum::<f64>() / n as f64;
+        let variance = if n > 1 {
+            values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64
+        } else {
+            0.0
+        };
+        Self { mean, variance, n }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(d: f64, t: f64, intervened: bool, e: Option<f64>) -> Frame {
+        Frame {
+            min_distance: d,
+            target_distance: t,
+            intervened,
+            prediction_error: e,
+        }
+    }
+
+    #[test]
+    fn hand_computed_trial() {
+        // Four frames: distances 0.5, 0.2, 0.1, 0.4 → safety 0.3, min 0.1;
+        // target distances 0.2, 0.4, 0.6, 0.8 → mean 0.5; D_RT 0.25 → efficiency 0.5;
+        // below d_min = 0.25: frames 2 and 3 → 0.5; interventions 1 of 4 → 0.25;
+        // prediction errors 0.1 and 0.3 (two scored) → 0.2.
+        let mut acc = TrialAccumulator::new();
+        acc.push(frame(0.5, 0.2, false, None), 0.25);
+        acc.push(frame(0.2, 0.4, true, Some(0.1)), 0.25);
+        acc.push(frame(0.1, 0.6, false, Some(0.3)), 0.25);
+        acc.push(frame(0.4, 0.8, false, Some(f64::NAN)), 0.25);
+        let m = acc.finish(Some(0.25));
+        assert_eq!(m.frames, 4);
+        assert!((m.safety - 0.3).abs() < 1e-12);
+        assert!((m.mean_target_distance - 0.5).abs() < 1e-12);
+        assert!((m.efficiency.unwrap() - 0.5).abs() < 1e-12);
+        assert!((m.prediction_error.unwrap() - 0.2).abs() < 1e-12);
+        assert_eq!(m.min_distance, 0.1);
+        assert_eq!(m.share_below_dmin, 0.5);
+        assert_eq!(m.intervention_rate, 0.25);
+    }
+
+    #[test]
+    fn efficiency_of_human_free_run_is_one() {
+        assert_eq!(efficiency(0.37, 0.37), 1.0);
+        assert_eq!(efficiency(0.0, 0.0), 1.0);
+        assert_eq!(efficiency(0.2, 0.0), f64::INFINITY);
+    }
+
+    #[test]
+    fn mean_and_sample_variance() {
+        let mv = MeanVar::of(&[1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(mv.mean, 2.5);
+        assert!((mv.variance - 5.0 / 3.0).abs() < 1e-12);
+        assert_eq!(MeanVar::of(&[7.0]).variance, 0.0);
+        assert!(MeanVar::of(&[]).mean.is_nan());
+    }
+}
