@@ -14,6 +14,16 @@
 //!   network by SGD, the semi-adaptable network), plus the no-prediction baseline.
 //! - [`data`]: trajectory data sets: the documented CSV format, the human_assembly loader and
 //!   the synthetic generator of the paper's four right-wrist motions.
+//! - [`robot`]: the arm read from URDF, forward kinematics and geometric Jacobians.
+//! - [`geometry`]: link capsules, the human body, workcell boxes and their distances.
+//! - [`ssa`]: the safe set algorithm, the short-term safety controller run every cycle.
+//! - [`cfs`]: the convex feasible set planner, the long-term trajectory planner.
+//! - [`workcell`]: the workcell obstacles and the fetching task of the experiment.
 
+pub mod cfs;
 pub mod data;
+pub mod geometry;
 pub mod predict;
+pub mod robot;
+pub mod ssa;
+pub mod workcell;
