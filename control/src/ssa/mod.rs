@@ -1,1 +1,198 @@
-//! Safe set algorithm.
+//! The safe set algorithm (SSA): the short-term safety controller, run every control cycle.
+//!
+//! The robot is a joint-velocity-controlled kinematic system, `q̇ = u`. For every robot capsule
+//! and every human part (wrist sphere, forearm capsule) of every human state given (the current
+//! observation and the M predicted positions, each inflated by its uncertainty margin), with
+//! `d` the signed capsule distance, `n` the unit normal from human to robot, `J` the 3×6
+//! Jacobian of the robot's closest point and `v_H` the human point velocity:
+//!
+//! ```text
+//! ḋ(u)  = nᵀ (J u − v_H)
+//! φ     = d_min² − d·|d| − k_φ · ḋ(u_prev)          (u_prev: the command of the last cycle)
+//! ```
+//!
+//! (`d·|d|` equals `d²` whenever the shapes are apart and keeps φ increasing as they overlap.)
+//! The constraint is the discrete-time form of `φ̇ ≤ −η`: predicting one cycle ahead with
+//! `d(t+dt) ≈ d + dt·ḋ(u)`, `ḋ(t+dt) ≈ ḋ(u)` and dropping the `dt²·ḋ²` term (which only makes the
+//! prediction of φ larger, i.e. conservative):
+//!
+//! ```text
+//! φ(t+dt) ≈ d_min² − d·|d| − (2|d|·dt + k_φ) · ḋ(u)
+//! φ(t+dt) − φ(t) ≤ −η·dt         when φ(t) ≥ 0
+//! φ(t+dt)        ≤ 0             when φ(t) < 0 (keeps the safe set invariant; only added as a
+//!                                row when u_ref would leave it)
+//! ⇔ L u ≤ S,  L = −(2|d|dt + k_φ) nᵀJ,
+//!             S = −η·dt − k_φ ḋ(u_prev) − (2|d|dt + k_φ) nᵀv_H     (φ ≥ 0 case)
+//! ```
+//!
+//! The command is the projection `min (u − u_ref)ᵀ Q (u − u_ref)` subject to every row and to
+//! the joint velocity limits and the position limits reached within one cycle, solved with
+//! clarabel (the single-row case uses the closed form when it respects the limits). If no
+//! command satisfies all rows, the controller retreats along the distance gradient of the
+//! most critical pair, within the limits, and flags `fallback`.
+
+mod controller;
+mod qp;
+
+pub use controller::{ClosestPair, SafetyController, SsaOutput};
+
+use nalgebra::{SMatrix, Vector3};
+
+use crate::geometry::HumanRadii;
+use crate::robot::DOF;
+
+/// Most human states (current + predictions) one cycle considers (documented buffer limit).
+pub const MAX_HUMAN_STATES: usize = 8;
+
+/// Most safety rows in one projection QP: the rows with the largest φ are kept.
+pub const MAX_SAFETY_ROWS: usize = 24;
+
+/// Parameters of the safety controller, metres and seconds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SsaParams {
+    /// Minimum distance between surfaces, on top of the capsule radii and margins, m.
+    /// Default 0.15 (notes §2.6 suggest 0.1–0.2 m for a camera-tracked human). Must be > 0.
+    pub d_min: f64,
+    /// Gain on the distance rate in φ, s·m (φ is in m²). Default 0.5; must be ≥ 0.
+    pub k_phi: f64,
+    /// Required decrease rate of φ when it is non-negative, m²/s. Default 0.3; must be > 0.
+    pub eta: f64,
+    /// Weighting of the projection; symmetric positive definite. Default identity.
+    pub q_weight: SMatrix<f64, DOF, DOF>,
+    /// Human part radii, m (each ≥ 0). Defaults [`HumanRadii::default`].
+    pub radii: HumanRadii,
+    /// Fraction of the URDF velocity limits the controller may command, (0, 1]. Default 1.
+    pub velocity_scale: f64,
+    /// Speed of the fallback retreat as a fraction of the velocity limits, (0, 1]. Default 0.2.
+    pub retreat_scale: f64,
+}
+
+impl Default for SsaParams {
+    fn default() -> Self {
+        Self {
+            d_min: 0.15,
+            k_phi: 0.5,
+            eta: 0.3,
+            q_weight: SMatrix::identity(),
+            radii: HumanRadii::default(),
+            velocity_scale: 1.0,
+            retreat_scale: 0.2,
+        }
+    }
+}
+
+/// An invalid parameter, found when the controller is built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SsaParamError {
+    /// `d_min` not finite or ≤ 0.
+    #[error("d_min = {0} m must be finite and > 0")]
+    DMin(f64),
+    /// `k_phi` not finite or < 0.
+    #[error("k_phi = {0} s·m must be finite and >= 0")]
+    KPhi(f64),
+    /// `eta` not finite or ≤ 0.
+    #[error("eta = {0} m²/s must be finite and > 0")]
+    Eta(f64),
+    /// `Q` not symmetric positive definite.
+    #[error("Q must be symmetric positive definite ({0})")]
+    Q(String),
+    /// A negative or non-finite radius.
+    #[error("{0}")]
+    Radius(String),
+    /// A scale outside (0, 1].
+    #[error("{name} = {value} must be in (0, 1]")]
+    Scale {
+        /// Which scale.
+        name: &'static str,
+        /// The value.
+        value: f64,
+    },
+}
+
+/// Checks a weighting matrix is finite, symmetric and positive definite.
+pub(crate) fn check_spd(q: &SMatrix<f64, DOF, DOF>) -> Result<(), String> {
+    if !q.iter().all(|v| v.is_finite()) {
+        return Err("non-finite entry".into());
+    }
+    if (q - q.transpose()).abs().max() > 1e-12 * q.abs().max().max(1.0) {
+        return Err("not symmetric".into());
+    }
+    if q.cholesky().is_none() {
+        return Err("not positive definite".into());
+    }
+    Ok(())
+}
+
+impl SsaParams {
+    /// Validates every field; the controller calls this in [`SafetyController::new`].
+    pub fn validate(&self) -> Result<(), SsaParamError> {
+        if !(self.d_min.is_finite() && self.d_min > 0.0) {
+            return Err(SsaParamError::DMin(self.d_min));
+        }
+        if !(self.k_phi.is_finite() && self.k_phi >= 0.0) {
+            return Err(SsaParamError::KPhi(self.k_phi));
+        }
+        if !(self.eta.is_finite() && self.eta > 0.0) {
+            return Err(SsaParamError::Eta(self.eta));
+        }
+        check_spd(&self.q_weight).map_err(SsaParamError::Q)?;
+        self.radii.validate().map_err(SsaParamError::Radius)?;
+        for (name, value) in [
+            ("velocity_scale", self.velocity_scale),
+            ("retreat_scale", self.retreat_scale),
+        ] {
+            if !(value.is_finite() && value > 0.0 && value <= 1.0) {
+                return Err(SsaParamError::Scale { name, value });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One human state the controller protects: the current observation or a predicted one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HumanState {
+    /// Right wrist position, m, robot root frame.
+    pub wrist: Vector3<f64>,
+    /// Right wrist velocity, m/s.
+    pub wrist_velocity: Vector3<f64>,
+    /// Right elbow position when tracked, m.
+    pub elbow: Option<Vector3<f64>>,
+    /// Right elbow velocity, m/s (ignored without elbow).
+    pub elbow_velocity: Vector3<f64>,
+    /// Uncertainty margin added to the part radii, m (e.g. 3σ of the prediction; 0 for the
+    /// current observation). Negative values are treated as 0.
+    pub margin: f64,
+    /// How far ahead this state is, s (0 for the current observation). Only used to report
+    /// `min_distance` for the current human.
+    pub time_ahead: f64,
+}
+
+impl HumanState {
+    /// A wrist-only state at rest.
+    pub fn wrist_at(wrist: Vector3<f64>) -> Self {
+        Self {
+            wrist,
+            wrist_velocity: Vector3::zeros(),
+            elbow: None,
+            elbow_velocity: Vector3::zeros(),
+            margin: 0.0,
+            time_ahead: 0.0,
+        }
+    }
+
+    /// The body with the given radii, inflated by this state's margin.
+    pub fn body(&self, radii: &HumanRadii) -> crate::geometry::HumanBody {
+        let m = self.margin.max(0.0);
+        crate::geometry::HumanBody {
+            wrist: self.wrist,
+            wrist_velocity: self.wrist_velocity,
+            elbow: self.elbow,
+            elbow_velocity: self.elbow_velocity,
+            radii: HumanRadii {
+                wrist: radii.wrist + m,
+                forearm: radii.forearm + m,
+            },
+        }
+    }
+}
