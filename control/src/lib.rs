@@ -16,4 +16,5 @@
 //!   the synthetic generator of the paper's four right-wrist motions.
 
 pub mod data;
+pub mod motion;
 pub mod predict;
