@@ -7,5 +7,6 @@
 //! Protocols are written sans-IO (types → codec → state machine taking `now`) with a thin
 //! transport over std sockets and threads on top.
 
+pub mod fanuc;
 pub mod queue;
 pub mod report;
