@@ -10,10 +10,12 @@
 //!
 //! See `docs/fanuc.md` for the behaviour, the limits and the differences from a real cell.
 
+pub mod client;
 pub mod codec;
 pub mod health;
 pub mod joints;
 pub mod message;
 pub mod motion_link;
+pub mod sim;
 pub mod state_link;
 pub mod stream;

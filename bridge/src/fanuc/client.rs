@@ -1,0 +1,511 @@
+//! [`FanucClient`]: the thin std-socket transport over [`MotionLink`] and [`StateLink`], one
+//! thread per connection (plus a reader per motion connection).
+//!
+//! The control loop talks to it without blocking: [`FanucClient::command`] drops the newest
+//! setpoint into a single-slot mailbox (a newer one replaces it) and wakes the motion thread;
+//! [`FanucClient::state`] and [`FanucClient::health`] copy the latest values out. Each call
+//! holds a mutex only for a copy of a small `Copy` value and never allocates.
+//!
+//! Both connections reconnect forever with a bounded exponential backoff
+//! ([`FanucClientConfig::backoff_min`] doubling up to [`FanucClientConfig::backoff_max`]).
+
+use std::io::{self, Read, Write};
+use std::net::{Shutdown, SocketAddr, TcpStream};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::{self, JoinHandle};
+use std::time::{Duration, Instant};
+
+use super::codec::{ByteOrder, DecodeError, MAX_PACKET, encode};
+use super::health::{LinkError, LinkHealth, Port};
+use super::message::Message;
+use super::motion_link::{JointCommand, MotionLink, MotionLinkConfig};
+use super::state_link::{RobotStateSample, StateLink};
+use super::stream::StreamDecoder;
+
+/// Settings of the client.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FanucClientConfig {
+    /// The motion port (`ros_relay`, 11000 on a controller).
+    pub motion_addr: SocketAddr,
+    /// The state port (`ros_state`, 11002 on a controller).
+    pub state_addr: SocketAddr,
+    /// Byte order on the wire (FANUC: big-endian).
+    pub byte_order: ByteOrder,
+    /// Streaming settings (ack timeout, J2/J3 coupling, limits, field defaults).
+    pub motion: MotionLinkConfig,
+    /// Longest silence tolerated on the state connection before it is reconnected.
+    pub state_timeout: Duration,
+    /// Timeout of one connect attempt.
+    pub connect_timeout: Duration,
+    /// First reconnect delay.
+    pub backoff_min: Duration,
+    /// Largest reconnect delay.
+    pub backoff_max: Duration,
+}
+
+impl FanucClientConfig {
+    /// Defaults for a controller at `motion_addr` / `state_addr`: big-endian, J23 factor 1,
+    /// LR Mate 200iD/7L limits, 2 s ack timeout, 1 s state timeout, backoff 50 ms … 1 s.
+    pub fn new(motion_addr: SocketAddr, state_addr: SocketAddr) -> Self {
+        Self {
+            motion_addr,
+            state_addr,
+            byte_order: ByteOrder::BigEndian,
+            motion: MotionLinkConfig::default(),
+            state_timeout: Duration::from_secs(1),
+            connect_timeout: Duration::from_secs(1),
+            backoff_min: Duration::from_millis(50),
+            backoff_max: Duration::from_secs(1),
+        }
+    }
+
+    /// Defaults for a KAREL controller at `ip` on its standard ports 11000 and 11002.
+    pub fn for_controller(ip: std::net::IpAddr) -> Self {
+        Self::new(SocketAddr::new(ip, 11000), SocketAddr::new(ip, 11002))
+    }
+}
+
+/// What wakes the motion thread.
+enum Event {
+    /// A setpoint, a stop, a fault clear or shutdown was requested.
+    Wake,
+    /// A message from the reader of connection `generation`.
+    Message(u64, Message),
+    /// Undecodable bytes on connection `generation`.
+    Decode(u64, DecodeError),
+    /// Connection `generation` closed or failed.
+    Closed(u64, io::ErrorKind),
+}
+
+#[derive(Default)]
+struct Shared {
+    mailbox: Mutex<Option<(JointCommand, Instant)>>,
+    replaced_in_mailbox: AtomicU64,
+    stop: AtomicBool,
+    clear_fault: AtomicBool,
+    shutdown: AtomicBool,
+    /// The motion link's health and when its last error was recorded.
+    motion_health: Mutex<(LinkHealth, Option<Instant>)>,
+    state: Mutex<StateShared>,
+}
+
+#[derive(Default)]
+struct StateShared {
+    sample: Option<RobotStateSample>,
+    connected: bool,
+    last_error: Option<(LinkError, Instant)>,
+    counts: (u64, u64, u64, u64),
+}
+
+/// The FANUC simple_message client. See the [module documentation](self).
+pub struct FanucClient {
+    shared: Arc<Shared>,
+    wake: SyncSender<Event>,
+    motion_thread: Option<JoinHandle<()>>,
+    state_thread: Option<JoinHandle<()>>,
+}
+
+impl FanucClient {
+    /// Starts the client's threads; they connect (and keep reconnecting) in the background.
+    pub fn connect(config: FanucClientConfig) -> FanucClient {
+        let shared = Arc::new(Shared::default());
+        // Bounded: the reader blocks when the motion thread lags, and wakes are dropped
+        // when one is already queued.
+        let (tx, rx) = mpsc::sync_channel(32);
+        let motion_thread = {
+            let shared = Arc::clone(&shared);
+            let tx = tx.clone();
+            thread::Builder::new()
+                .name("fanuc-motion".into())
+                .spawn(move || motion_thread(config, shared, tx, rx))
+                .expect("spawn the FANUC motion thread")
+        };
+        let state_thread = {
+            let shared = Arc::clone(&shared);
+            thread::Builder::new()
+                .name("fanuc-state".into())
+                .spawn(move || state_thread(config, shared))
+                .expect("spawn the FANUC state thread")
+        };
+        FanucClient {
+            shared,
+            wake: tx,
+            motion_thread: Some(motion_thread),
+            state_thread: Some(state_thread),
+        }
+    }
+
+    /// Hands over the newest joint setpoint. Never blocks on the network: it replaces an
+    /// unsent setpoint and returns.
+    pub fn command(&self, command: JointCommand) {
+        let old = lock(&self.shared.mailbox).replace((command, Instant::now()));
+        if old.is_some() {
+            self.shared
+                .replaced_in_mailbox
+                .fetch_add(1, Ordering::Relaxed);
+        }
+        self.wake();
+    }
+
+    /// The latest robot state with its age now, `None` before the first.
+    pub fn state(&self) -> Option<RobotStateSample> {
+        let s = lock(&self.shared.state).sample;
+        s.map(|mut s| {
+            s.age = s.stamp.elapsed();
+            s
+        })
+    }
+
+    /// The link health now.
+    pub fn health(&self) -> LinkHealth {
+        let (mut h, motion_error_at) = *lock(&self.shared.motion_health);
+        let st = lock(&self.shared.state);
+        h.state_connected = st.connected;
+        h.state_age = st.sample.map(|s| s.stamp.elapsed());
+        let (messages, statuses, decode_errors, connects) = st.counts;
+        h.counters.state_messages = messages;
+        h.counters.status_messages = statuses;
+        h.counters.decode_errors += decode_errors;
+        h.counters.state_connects = connects;
+        h.counters.setpoints_replaced += self.shared.replaced_in_mailbox.load(Ordering::Relaxed);
+        // The newest error of either connection.
+        if let Some((e, at)) = st.last_error
+            && motion_error_at.is_none_or(|m| at >= m)
+        {
+            h.last_error = Some(e);
+        }
+        h
+    }
+
+    /// Stops the arm (STOP_TRAJECTORY) and discards the unsent setpoint; streaming resumes with
+    /// the next [`command`](Self::command).
+    pub fn stop(&self) {
+        lock(&self.shared.mailbox).take();
+        self.shared.stop.store(true, Ordering::Release);
+        self.wake();
+    }
+
+    /// Clears the latched fault (see [`LinkHealth::fault`]) so setpoints are streamed again.
+    pub fn clear_fault(&self) {
+        self.shared.clear_fault.store(true, Ordering::Release);
+        self.wake();
+    }
+
+    /// Sends STOP_TRAJECTORY if connected, closes both connections and joins the threads.
+    pub fn shutdown(mut self) {
+        self.close();
+    }
+
+    fn close(&mut self) {
+        self.shared.shutdown.store(true, Ordering::Release);
+        self.wake();
+        for t in [self.motion_thread.take(), self.state_thread.take()]
+            .into_iter()
+            .flatten()
+        {
+            let _ = t.join();
+        }
+    }
+
+    fn wake(&self) {
+        match self.wake.try_send(Event::Wake) {
+            Ok(()) | Err(TrySendError::Full(_)) | Err(TrySendError::Disconnected(_)) => {}
+        }
+    }
+}
+
+impl Drop for FanucClient {
+    fn drop(&mut self) {
+        self.close();
+    }
+}
+
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    // A panic on another thread must not take the control loop down with it.
+    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// Sleeps up to `total`, waking early on shutdown.
+fn nap(shared: &Shared, total: Duration) {
+    let end = Instant::now() + total;
+    while !shared.shutdown.load(Ordering::Acquire) {
+        let now = Instant::now();
+        if now >= end {
+            return;
+        }
+        thread::sleep((end - now).min(Duration::from_millis(10)));
+    }
+}
+
+fn connect(addr: SocketAddr, timeout: Duration) -> io::Result<TcpStream> {
+    let stream = TcpStream::connect_timeout(&addr, timeout)?;
+    stream.set_nodelay(true)?;
+    Ok(stream)
+}
+
+fn motion_thread(
+    config: FanucClientConfig,
+    shared: Arc<Shared>,
+    tx: SyncSender<Event>,
+    rx: Receiver<Event>,
+) {
+    let mut link = MotionLink::new(config.motion);
+    let mut backoff = config.backoff_min;
+    let mut generation = 0u64;
+    let mut out = [0u8; MAX_PACKET];
+    let mut error_at: Option<Instant> = None;
+    let publish = |link: &MotionLink, error_at: Option<Instant>| {
+        let mut guard = lock(&shared.motion_health);
+        guard.0 = LinkHealth {
+            motion_connected: link.is_connected(),
+            point_in_flight: link.point_in_flight(),
+            fault: link.fault(),
+            last_error: link.last_error(),
+            counters: link.counters(),
+            ..LinkHealth::default()
+        };
+        guard.1 = error_at;
+    };
+    while !shared.shutdown.load(Ordering::Acquire) {
+        let stream = match connect(config.motion_addr, config.connect_timeout) {
+            Ok(s) => s,
+            Err(e) => {
+                link.on_connect_failed(LinkError::ConnectFailed {
+                    port: Port::Motion,
+                    kind: e.kind(),
+                });
+                error_at = Some(Instant::now());
+                publish(&link, error_at);
+                nap(&shared, backoff);
+                backoff = (backoff * 2).min(config.backoff_max);
+                continue;
+            }
+        };
+        backoff = config.backoff_min;
+        generation += 1;
+        let reader = match stream.try_clone() {
+            Ok(r) => r,
+            Err(_) => continue,
+        };
+        let reader_tx = tx.clone();
+        let order = config.byte_order;
+        let reader_thread = thread::Builder::new()
+            .name("fanuc-motion-rx".into())
+            .spawn(move || read_motion(reader, order, generation, reader_tx))
+            .expect("spawn the FANUC motion reader");
+        link.on_connected(Instant::now());
+        // Wakes and replies of earlier connections are stale: drop them.
+        while rx.try_recv().is_ok() {}
+        let closed = run_connection(
+            &config,
+            &shared,
+            &mut link,
+            &stream,
+            generation,
+            &rx,
+            &mut out,
+            &publish,
+            &mut error_at,
+        );
+        let _ = stream.shutdown(Shutdown::Both);
+        // The reader may be blocked handing over an event: drain until it has ended.
+        while !reader_thread.is_finished() {
+            while rx.try_recv().is_ok() {}
+            thread::sleep(Duration::from_millis(1));
+        }
+        let _ = reader_thread.join();
+        let now = Instant::now();
+        link.on_disconnected(
+            now,
+            LinkError::Disconnected {
+                port: Port::Motion,
+                kind: closed,
+            },
+        );
+        if link.last_error().is_some() {
+            error_at.get_or_insert(now);
+        }
+        publish(&link, error_at);
+    }
+}
+
+/// Serves one motion connection until it closes, a fault drops it, or shutdown. Returns the
+/// reason it closed.
+#[allow(clippy::too_many_arguments)]
+fn run_connection(
+    config: &FanucClientConfig,
+    shared: &Shared,
+    link: &mut MotionLink,
+    mut stream: &TcpStream,
+    generation: u64,
+    rx: &Receiver<Event>,
+    out: &mut [u8; MAX_PACKET],
+    publish: &dyn Fn(&MotionLink, Option<Instant>),
+    error_at: &mut Option<Instant>,
+) -> io::ErrorKind {
+    loop {
+        let now = Instant::now();
+        if let Some((command, stamp)) = lock(&shared.mailbox).take() {
+            link.set_command(stamp, command);
+        }
+        if shared.clear_fault.swap(false, Ordering::AcqRel) {
+            link.clear_fault();
+        }
+        let shutting_down = shared.shutdown.load(Ordering::Acquire);
+        if shared.stop.swap(false, Ordering::AcqRel) || shutting_down {
+            link.request_stop();
+        }
+        link.handle_timeout(now);
+        let before = link.last_error();
+        while let Some(msg) = link.poll_transmit(now) {
+            let n = encode(&msg, config.byte_order, out).expect("MAX_PACKET holds every message");
+            if let Err(e) = stream.write_all(&out[..n]) {
+                publish(link, *error_at);
+                return e.kind();
+            }
+        }
+        if link.last_error() != before {
+            *error_at = Some(now);
+        }
+        publish(link, *error_at);
+        if shutting_down {
+            return io::ErrorKind::Interrupted;
+        }
+        if link.wants_disconnect() {
+            return io::ErrorKind::ConnectionAborted;
+        }
+        let wait = link
+            .poll_timeout()
+            .map_or(Duration::from_millis(100), |t| {
+                t.saturating_duration_since(now)
+            })
+            .min(Duration::from_millis(100));
+        let event = match rx.recv_timeout(wait) {
+            Ok(e) => e,
+            Err(RecvTimeoutError::Timeout) => continue,
+            Err(RecvTimeoutError::Disconnected) => return io::ErrorKind::BrokenPipe,
+        };
+        let before = link.last_error();
+        let now = Instant::now();
+        match event {
+            Event::Wake => {}
+            Event::Message(g, msg) if g == generation => link.on_message(now, &msg),
+            Event::Decode(g, e) if g == generation => link.on_decode_error(e),
+            Event::Closed(g, kind) if g == generation => return kind,
+            _ => {}
+        }
+        if link.last_error() != before {
+            *error_at = Some(now);
+        }
+    }
+}
+
+/// The reader of one motion connection: decodes and forwards until the socket closes.
+fn read_motion(mut stream: TcpStream, order: ByteOrder, generation: u64, tx: SyncSender<Event>) {
+    let mut decoder = StreamDecoder::new(order);
+    loop {
+        let n = match stream.read(decoder.space()) {
+            Ok(0) => {
+                let _ = tx.send(Event::Closed(generation, io::ErrorKind::UnexpectedEof));
+                return;
+            }
+            Ok(n) => n,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => continue,
+            Err(e) => {
+                let _ = tx.send(Event::Closed(generation, e.kind()));
+                return;
+            }
+        };
+        decoder.filled(n);
+        while let Some(result) = decoder.next_message() {
+            let event = match result {
+                Ok(msg) => Event::Message(generation, msg),
+                Err(e) => Event::Decode(generation, e),
+            };
+            let failed = matches!(event, Event::Decode(..));
+            if tx.send(event).is_err() || failed {
+                return;
+            }
+        }
+    }
+}
+
+fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
+    let mut link = StateLink::new(config.motion.conversion, config.state_timeout);
+    let mut decoder = StreamDecoder::new(config.byte_order);
+    let mut backoff = config.backoff_min;
+    let publish = |link: &StateLink| {
+        let now = Instant::now();
+        let mut st = lock(&shared.state);
+        if let Some(s) = link.sample(now) {
+            st.sample = Some(s);
+        }
+        st.connected = link.is_connected();
+        if let Some(e) = link.last_error()
+            && st.last_error.map(|(old, _)| old) != Some(e)
+        {
+            st.last_error = Some((e, now));
+        }
+        st.counts = link.counts();
+    };
+    while !shared.shutdown.load(Ordering::Acquire) {
+        let mut stream = match connect(config.state_addr, config.connect_timeout) {
+            Ok(s) => s,
+            Err(e) => {
+                link.on_connect_failed(LinkError::ConnectFailed {
+                    port: Port::State,
+                    kind: e.kind(),
+                });
+                publish(&link);
+                nap(&shared, backoff);
+                backoff = (backoff * 2).min(config.backoff_max);
+                continue;
+            }
+        };
+        backoff = config.backoff_min;
+        // Short reads so silence and shutdown are noticed without a second thread.
+        let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
+        decoder.reset();
+        link.on_connected(Instant::now());
+        publish(&link);
+        let closed = loop {
+            if shared.shutdown.load(Ordering::Acquire) {
+                break io::ErrorKind::Interrupted;
+            }
+            match stream.read(decoder.space()) {
+                Ok(0) => break io::ErrorKind::UnexpectedEof,
+                Ok(n) => {
+                    decoder.filled(n);
+                    let now = Instant::now();
+                    while let Some(result) = decoder.next_message() {
+                        match result {
+                            Ok(msg) => link.on_message(now, &msg),
+                            Err(e) => link.on_decode_error(e),
+                        }
+                    }
+                }
+                Err(e)
+                    if matches!(
+                        e.kind(),
+                        io::ErrorKind::WouldBlock
+                            | io::ErrorKind::TimedOut
+                            | io::ErrorKind::Interrupted
+                    ) => {}
+                Err(e) => break e.kind(),
+            }
+            link.handle_timeout(Instant::now());
+            publish(&link);
+            if link.wants_disconnect() {
+                break io::ErrorKind::ConnectionAborted;
+            }
+        };
+        let _ = stream.shutdown(Shutdown::Both);
+        link.on_disconnected(LinkError::Disconnected {
+            port: Port::State,
+            kind: closed,
+        });
+        publish(&link);
+    }
+}
