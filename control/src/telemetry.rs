@@ -18,7 +18,8 @@ pub const MAX_PREDICTION_STEPS: usize = 8;
 /// Plan points carried in telemetry (the CFS horizon is at most this long).
 pub const MAX_PLAN_POINTS: usize = 64;
 
-/// Joint-space vector as carried in telemetry (radians or rad/s, URDF joint order).
+/// Joint-space vector as carried in telemetry (radians or rad/s, in the URDF chain's joint
+/// order; publishers take the names from the robot model).
 pub type Joints = [f64; DOF];
 
 /// One tick of the cell, everything the outside world may want to see.
@@ -97,8 +98,6 @@ pub struct PredictionTelemetry {
 /// Robot joint state, measured and commanded.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RobotTelemetry {
-    /// URDF joint order of the vectors below, as static names.
-    pub joint_names: [&'static str; DOF],
     /// Measured joint positions, rad.
     pub q: Joints,
     /// Measured (or estimated) joint velocities, rad/s.
@@ -280,7 +279,7 @@ pub struct LinkTelemetry {
 
 impl Telemetry {
     /// An all-zero record for a cell that has not ticked yet.
-    pub fn empty(joint_names: [&'static str; DOF], predictor: &'static str) -> Self {
+    pub fn empty(predictor: &'static str) -> Self {
         let zero = Vector3::zeros();
         Self {
             t: 0.0,
@@ -308,7 +307,6 @@ impl Telemetry {
                 realised_error: None,
             },
             robot: RobotTelemetry {
-                joint_names,
                 q: [0.0; DOF],
                 qd: [0.0; DOF],
                 q_cmd: [0.0; DOF],
