@@ -1,1 +1,256 @@
-//! Convex feasible set planner.
+//! The convex feasible set (CFS) planner: the long-term, efficiency-oriented planner.
+//!
+//! Plans joint positions `q_1..q_H` at a fixed step `dt` from the current state `(q_0, q̇_0)`
+//! towards a goal. The cost is quadratic and convex:
+//!
+//! ```text
+//! J = Σ_j [ w_goal/H · Σ_t (q_t − g)² + w_terminal · (q_H − g)²
+//!         + w_vel/H · Σ_t ((q_t − q_{t−1})/dt)² + w_acc/H · Σ_t ((q_{t+1} − 2q_t + q_{t−1})/dt²)² ]
+//! ```
+//!
+//! with `q_{−1} = q_0 − dt·q̇_0` (continuity with the current velocity) and `q_{H+1} = q_H` (the
+//! plan ends at rest). Hard constraints: position limits at every step, velocity limits
+//! (scaled) between steps, and for every step and every obstacle (static boxes; the predicted
+//! human's wrist sphere and forearm capsule at that step's time) the distance of the
+//! [`LINKS_PER_OBSTACLE`] closest links, linearised around the current iterate:
+//! `d(q^r_t) + ∇d(q^r_t)·(q_t − q^r_t) ≥ clearance`, with `∇d = (J_cᵀ n)ᵀ`. Each iteration solves
+//! one QP with clarabel on a sparsity pattern fixed at construction (only values change);
+//! iteration stops when the largest joint change is below `tolerance`, or the relative cost
+//! change below `cost_tolerance`, or after `max_iterations`.
+
+mod planner;
+mod problem;
+
+pub use planner::{CfsPlanner, PlanOutcome, PlanSource, ReplanTrigger};
+
+use crate::geometry::HumanRadii;
+use crate::robot::JointVector;
+
+/// Longest horizon a planner accepts (the telemetry record holds up to 64 plan points).
+pub const MAX_HORIZON: usize = 63;
+
+/// Links linearised per (step, obstacle): the closest ones.
+pub const LINKS_PER_OBSTACLE: usize = 2;
+
+/// Most static boxes a planner accepts.
+pub const MAX_STATIC_OBSTACLES: usize = 8;
+
+/// Parameters of the CFS planner, metres, seconds, radians.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CfsParams {
+    /// Number of steps H (default 40, at most [`MAX_HORIZON`]).
+    pub horizon: usize,
+    /// Step, s (default 0.1: a 4 s horizon).
+    pub dt: f64,
+    /// Weight of the distance to the goal along the plan (default 1).
+    pub w_goal: f64,
+    /// Weight of the final distance to the goal (default 10).
+    pub w_terminal: f64,
+    /// Weight of joint velocities (default 0.05).
+    pub w_vel: f64,
+    /// Weight of joint accelerations, the smoothness term (default 0.02).
+    pub w_acc: f64,
+    /// Fraction of the URDF velocity limits a plan may use, (0, 1] (default 0.3, a
+    /// collaborative speed).
+    pub velocity_scale: f64,
+    /// Clearance to the static boxes, m (default 0.02).
+    pub static_clearance: f64,
+    /// Clearance to the human, m, on top of the radii (default 0.20, above the SSA d_min so
+    /// the safety controller seldom needs to intervene on a plan).
+    pub human_clearance: f64,
+    /// Human part radii, m.
+    pub radii: HumanRadii,
+    /// Rate at which the required human clearance may grow from the start distance when the
+    /// human is already closer than `human_clearance`, m/s (default 0.3).
+    pub separation_speed: f64,
+    /// Convergence tolerance on the largest joint change between iterates, rad (default 1e-3).
+    pub tolerance: f64,
+    /// Convergence tolerance on the relative cost change between iterates (default 1e-3);
+    /// CFS stops when either tolerance is met.
+    pub cost_tolerance: f64,
+    /// Iteration limit (default 10).
+    pub max_iterations: usize,
+}
+
+impl Default for CfsParams {
+    fn default() -> Self {
+        Self {
+            horizon: 40,
+            dt: 0.1,
+            w_goal: 1.0,
+            w_terminal: 10.0,
+            w_vel: 0.05,
+            w_acc: 0.02,
+            velocity_scale: 0.3,
+            static_clearance: 0.02,
+            human_clearance: 0.20,
+            radii: HumanRadii::default(),
+            separation_speed: 0.3,
+            tolerance: 1e-3,
+            cost_tolerance: 1e-3,
+            max_iterations: 10,
+        }
+    }
+}
+
+/// An invalid planner parameter or setup.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CfsParamError {
+    /// Horizon outside `2..=MAX_HORIZON`.
+    #[error("horizon {0} must be in 2..={MAX_HORIZON}")]
+    Horizon(usize),
+    /// A non-finite or non-positive step, weight, clearance or tolerance.
+    #[error("{name} = {value} is invalid ({why})")]
+    Value {
+        /// Field name.
+        name: &'static str,
+        /// The value.
+        value: f64,
+        /// The rule.
+        why: &'static str,
+    },
+    /// A bad radius.
+    #[error("{0}")]
+    Radius(String),
+    /// Too many or malformed static boxes.
+    #[error("{0}")]
+    Obstacles(String),
+    /// clarabel refused the problem set-up.
+    #[error("QP set-up failed: {0}")]
+    Solver(String),
+}
+
+impl CfsParams {
+    /// Validates every field.
+    pub fn validate(&self) -> Result<(), CfsParamError> {
+        if !(2..=MAX_HORIZON).contains(&self.horizon) {
+            return Err(CfsParamError::Horizon(self.horizon));
+        }
+        let positive = [
+            ("dt", self.dt),
+            ("w_goal", self.w_goal),
+            ("separation_speed", self.separation_speed),
+            ("tolerance", self.tolerance),
+            ("cost_tolerance", self.cost_tolerance),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(CfsParamError::Value {
+                    name,
+                    value,
+                    why: "must be finite and > 0",
+                });
+            }
+        }
+        let non_negative = [
+            ("w_terminal", self.w_terminal),
+            ("w_vel", self.w_vel),
+            ("w_acc", self.w_acc),
+            ("static_clearance", self.static_clearance),
+            ("human_clearance", self.human_clearance),
+        ];
+        for (name, value) in non_negative {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(CfsParamError::Value {
+                    name,
+                    value,
+                    why: "must be finite and >= 0",
+                });
+            }
+        }
+        if !(self.velocity_scale.is_finite()
+            && self.velocity_scale > 0.0
+            && self.velocity_scale <= 1.0)
+        {
+            return Err(CfsParamError::Value {
+                name: "velocity_scale",
+                value: self.velocity_scale,
+                why: "must be in (0, 1]",
+            });
+        }
+        if self.max_iterations == 0 {
+            return Err(CfsParamError::Value {
+                name: "max_iterations",
+                value: 0.0,
+                why: "must be >= 1",
+            });
+        }
+        self.radii.validate().map_err(CfsParamError::Radius)
+    }
+}
+
+/// A planned joint trajectory: fixed-capacity, `points[0]` is the start state at `t0`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    points: [JointVector; MAX_HORIZON + 1],
+    len: usize,
+    /// Time of `points[0]`, s.
+    pub t0: f64,
+    /// Step between points, s.
+    pub dt: f64,
+    /// The goal it was planned towards.
+    pub goal: JointVector,
+    /// Whether CFS converged for this plan.
+    pub converged: bool,
+    /// CFS iterations (QPs solved) that produced it.
+    pub iterations: usize,
+    /// Value of the cost J.
+    pub cost: f64,
+    /// Smallest exact human distance over the plan points, m (+∞ without a human).
+    pub min_human_distance: f64,
+    /// Smallest exact static-obstacle distance over the plan points, m.
+    pub min_static_distance: f64,
+}
+
+impl Plan {
+    /// A plan that holds `q` (used before any plan exists and as the last resort).
+    pub fn hold(t0: f64, q: &JointVector, dt: f64) -> Self {
+        let mut points = [*q; MAX_HORIZON + 1];
+        points[1] = *q;
+        Self {
+            points,
+            len: 2,
+            t0,
+            dt,
+            goal: *q,
+            converged: false,
+            iterations: 0,
+            cost: 0.0,
+            min_human_distance: f64::INFINITY,
+            min_static_distance: f64::INFINITY,
+        }
+    }
+
+    /// The points, `points()[0]` being the start.
+    pub fn points(&self) -> &[JointVector] {
+        &self.points[..self.len]
+    }
+
+    /// Time of the last point, s.
+    pub fn end_time(&self) -> f64 {
+        self.t0 + self.dt * (self.len - 1) as f64
+    }
+
+    /// The reference at time `t`: position by linear interpolation between points and the
+    /// segment's velocity (the SSA `u_ref` feed-forward). Before `t0` it is the first point with
+    /// the first segment's velocity; after the end, the last point at rest.
+    pub fn sample(&self, t: f64) -> (JointVector, JointVector) {
+        if !(t.is_finite()) || self.len < 2 || t <= self.t0 {
+            let v = if self.len >= 2 && t.is_finite() {
+                (self.points[1] - self.points[0]) / self.dt
+            } else {
+                JointVector::zeros()
+            };
+            return (self.points[0], v);
+        }
+        let s = (t - self.t0) / self.dt;
+        let i = s.floor() as usize;
+        if i + 1 >= self.len {
+            return (self.points[self.len - 1], JointVector::zeros());
+        }
+        let f = s - i as f64;
+        let a = self.points[i];
+        let b = self.points[i + 1];
+        (a + (b - a) * f, (b - a) / self.dt)
+    }
+}

@@ -1,0 +1,551 @@
+//! The CFS iteration, the plan bookkeeping and the replanning trigger.
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::RowSVector;
+
+use super::problem::{Cost, Layout};
+use super::{CfsParamError, CfsParams, LINKS_PER_OBSTACLE, MAX_STATIC_OBSTACLES, Plan};
+use crate::geometry::{BoxObstacle, Capsule, Separation, capsule_box, capsule_capsule};
+use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
+use crate::ssa::HumanState;
+
+/// Right-hand side of an unused distance row (its coefficients are 0).
+const INACTIVE_RHS: f64 = 1.0e3;
+/// Exact-penalty weights of the per-step human-clearance slack (per m and per m²): large
+/// enough that a linearisation that can be met is met exactly, while an iterate that starts
+/// inside the human (e.g. a straight line through them) still gives a solvable QP that moves
+/// out of them.
+const SLACK_LINEAR: f64 = 1.0e4;
+const SLACK_QUADRATIC: f64 = 1.0e3;
+/// Accepted clearance shortfall of a plan point, m (the QP solves the linearisation to about
+/// this accuracy).
+const FEASIBILITY_TOL: f64 = 1.0e-3;
+
+/// Where the plan returned by [`CfsPlanner::plan`] came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlanSource {
+    /// CFS converged to a feasible plan.
+    Converged,
+    /// CFS did not converge (iteration limit or solver failure); the last iterate of this run
+    /// that met every constraint is kept.
+    LastFeasibleIterate,
+    /// No iterate of this run was feasible; the previously accepted plan is kept.
+    PreviousPlan,
+    /// Nothing feasible and no previous plan: hold the current position.
+    Hold,
+}
+
+/// Result of one replan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanOutcome {
+    /// The plan now in force (also [`CfsPlanner::current`]).
+    pub plan: Plan,
+    /// Where it came from; anything but `Converged` is a flagged plan.
+    pub source: PlanSource,
+    /// CFS iterations (QPs solved) in this run.
+    pub iterations: usize,
+    /// QPs clarabel could not solve in this run.
+    pub qp_failures: usize,
+}
+
+impl PlanOutcome {
+    /// Whether the planner converged in this run.
+    pub fn converged(&self) -> bool {
+        self.source == PlanSource::Converged
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Evaluation {
+    min_human: f64,
+    min_static: f64,
+    feasible: bool,
+}
+
+/// The CFS planner. Construction allocates every buffer and sets up clarabel once; each
+/// [`CfsPlanner::plan`] only overwrites values.
+pub struct CfsPlanner {
+    model: RobotModel,
+    params: CfsParams,
+    obstacles: Vec<BoxObstacle>,
+    cost: Cost,
+    layout: Layout,
+    solver: DefaultSolver<f64>,
+    q_lin: Vec<f64>,
+    a_nz: Vec<f64>,
+    b: Vec<f64>,
+    x_ref: Vec<f64>,
+    x_best: Vec<f64>,
+    human_clearance: Vec<f64>,
+    poses: LinkPoses,
+    current: Plan,
+    has_plan: bool,
+}
+
+impl std::fmt::Debug for CfsPlanner {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CfsPlanner")
+            .field("params", &self.params)
+            .field("obstacles", &self.obstacles)
+            .finish_non_exhaustive()
+    }
+}
+
+impl CfsPlanner {
+    /// Validates the parameters and obstacles and sets up the QP.
+    pub fn new(
+        model: &RobotModel,
+        obstacles: &[BoxObstacle],
+        params: CfsParams,
+    ) -> Result<Self, CfsParamError> {
+        params.validate()?;
+        if obstacles.len() > MAX_STATIC_OBSTACLES {
+            return Err(CfsParamError::Obstacles(format!(
+                "{} static boxes, the limit is {MAX_STATIC_OBSTACLES}",
+                obstacles.len()
+            )));
+        }
+        for o in obstacles {
+            o.validate().map_err(CfsParamError::Obstacles)?;
+        }
+        let h = params.horizon;
+        let cost = Cost::new(&params);
+        let p: CscMatrix<f64> = cost.hessian(2.0 * SLACK_QUADRATIC);
+        let (layout, a) = Layout::matrix(h, obstacles.len());
+        let n = layout.n();
+        let m = layout.m();
+        let mut b = vec![INACTIVE_RHS; m];
+        for s in 0..h {
+            b[layout.slack_row(s)] = 0.0;
+        }
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .equilibrate_enable(false)
+            .max_iter(100)
+            .tol_gap_abs(1e-7)
+            .tol_gap_rel(1e-7)
+            .tol_feas(1e-7)
+            .build()
+            .map_err(|e| CfsParamError::Solver(e.to_string()))?;
+        let solver = DefaultSolver::new(
+            &p,
+            &vec![0.0; n + h],
+            &a,
+            &b,
+            &[SupportedConeT::NonnegativeConeT(m)],
+            settings,
+        )
+        .map_err(|e| CfsParamError::Solver(e.to_string()))?;
+        Ok(Self {
+            model: model.clone(),
+            obstacles: obstacles.to_vec(),
+            cost,
+            solver,
+            q_lin: (0..n + h)
+                .map(|i| if i < n { 0.0 } else { SLACK_LINEAR })
+                .collect(),
+            a_nz: a.nzval.clone(),
+            b,
+            x_ref: vec![0.0; n],
+            x_best: vec![0.0; n],
+            human_clearance: vec![0.0; h],
+            poses: LinkPoses::default(),
+            current: Plan::hold(0.0, &JointVector::zeros(), params.dt),
+            has_plan: false,
+            layout,
+            params,
+        })
+    }
+
+    /// The parameters in use.
+    pub fn params(&self) -> &CfsParams {
+        &self.params
+    }
+
+    /// The plan in force (a hold plan before the first successful plan).
+    pub fn current(&self) -> &Plan {
+        &self.current
+    }
+
+    /// Forgets the plan in force (e.g. after the robot was moved by hand).
+    pub fn reset(&mut self) {
+        self.has_plan = false;
+    }
+
+    /// The exact cost J of a trajectory given as plan points after the start
+    /// (`x[s*6 + j]` = joint j of q_{s+1}), for comparisons with other solvers.
+    pub fn cost_of(
+        &self,
+        x: &[f64],
+        q0: &JointVector,
+        qd0: &JointVector,
+        goal: &JointVector,
+    ) -> f64 {
+        self.cost.value(x, q0, qd0, goal)
+    }
+
+    /// Plans from `(q0, qd0)` at time `t` towards `goal`, avoiding the static boxes and the
+    /// human occupancy: `(absolute time, state)` samples (the current observation and the
+    /// predictions; step `s` uses the latest sample not after its time, or the first sample,
+    /// so the last prediction is held beyond the prediction horizon).
+    pub fn plan(
+        &mut self,
+        t: f64,
+        q0: &JointVector,
+        qd0: &JointVector,
+        goal: &JointVector,
+        human_occupancy: &[(f64, HumanState)],
+    ) -> PlanOutcome {
+        let h = self.params.horizon;
+        let n = h * DOF;
+        let dt = self.params.dt;
+        let lim = *self.model.limits();
+        let goal = lim.clamp(goal);
+
+        // Linear cost term and the fixed rows' right-hand side.
+        for s in 0..h {
+            for j in 0..DOF {
+                let col = s * DOF + j;
+                self.q_lin[col] = self.cost.lin_q0[s] * q0[j]
+                    + self.cost.lin_qd0[s] * qd0[j]
+                    + self.cost.lin_g[s] * goal[j];
+                let step = lim.velocity[j] * self.params.velocity_scale * dt;
+                self.b[col] = lim.upper[j];
+                self.b[n + col] = -lim.lower[j];
+                self.b[2 * n + col] = step + if s == 0 { q0[j] } else { 0.0 };
+                self.b[3 * n + col] = step - if s == 0 { q0[j] } else { 0.0 };
+            }
+        }
+        self.initial_reference(t, q0, &goal);
+        self.ramp_human_clearance(t, q0, human_occupancy);
+
+        let mut iterations = 0;
+        let mut qp_failures = 0;
+        let mut converged = false;
+        let mut best: Option<(usize, Evaluation)> = None;
+        let mut last_eval;
+        let mut prev_cost = f64::INFINITY;
+        loop {
+            last_eval = self.linearise(t, human_occupancy);
+            if iterations > 0 && last_eval.feasible {
+                self.x_best.copy_from_slice(&self.x_ref);
+                best = Some((iterations, last_eval));
+            }
+            if converged || iterations >= self.params.max_iterations {
+                break;
+            }
+            let solved = self
+                .solver
+                .update_q(&self.q_lin)
+                .and_then(|_| self.solver.update_A(&self.a_nz))
+                .and_then(|_| self.solver.update_b(&self.b))
+                .is_ok()
+                && {
+                    self.solver.solve();
+                    matches!(
+                        self.solver.solution.status,
+                        SolverStatus::Solved | SolverStatus::AlmostSolved
+                    )
+                };
+            if !solved {
+                qp_failures += 1;
+                break;
+            }
+            iterations += 1;
+            let mut delta: f64 = 0.0;
+            for (col, (xr, xn)) in self
+                .x_ref
+                .iter_mut()
+                .zip(&self.solver.solution.x[..n])
+                .enumerate()
+            {
+                let j = col % DOF;
+                let v = xn.clamp(lim.lower[j], lim.upper[j]);
+                delta = delta.max((v - *xr).abs());
+                *xr = v;
+            }
+            let cost = self.cost.value(&self.x_ref, q0, qd0, &goal);
+            converged = delta < self.params.tolerance
+                || (cost - prev_cost).abs() <= self.params.cost_tolerance * cost.abs().max(1e-9);
+            prev_cost = cost;
+        }
+        let source = if converged && last_eval.feasible {
+            PlanSource::Converged
+        } else if best.is_some() {
+            PlanSource::LastFeasibleIterate
+        } else if self.has_plan {
+            PlanSource::PreviousPlan
+        } else {
+            PlanSource::Hold
+        };
+        match source {
+            PlanSource::Converged | PlanSource::LastFeasibleIterate => {
+                let (x, eval) = if source == PlanSource::Converged {
+                    (&self.x_ref, last_eval)
+                } else {
+                    (&self.x_best, best.expect("checked").1)
+                };
+                let mut plan = Plan::hold(t, q0, dt);
+                for s in 0..h {
+                    plan.points[s + 1] = JointVector::from_column_slice(&x[s * DOF..(s + 1) * DOF]);
+                }
+                plan.len = h + 1;
+                plan.goal = goal;
+                plan.converged = source == PlanSource::Converged;
+                plan.iterations = iterations;
+                plan.cost = self.cost.value(x, q0, qd0, &goal);
+                plan.min_human_distance = eval.min_human;
+                plan.min_static_distance = eval.min_static;
+                self.current = plan;
+                self.has_plan = true;
+            }
+            PlanSource::PreviousPlan => {
+                self.current.converged = false;
+            }
+            PlanSource::Hold => {
+                self.current = Plan::hold(t, q0, dt);
+            }
+        }
+        PlanOutcome {
+            plan: self.current,
+            source,
+            iterations,
+            qp_failures,
+        }
+    }
+
+    /// Per-step human clearance: the full `human_clearance`, except that a human already
+    /// closer than that at the start only has to be cleared at `separation_speed`
+    /// (the robot cannot leave a close human instantly; the safety controller covers it):
+    /// `c_s = min(human_clearance, max(d(q0), 0) + separation_speed·(s+1)·dt)`.
+    fn ramp_human_clearance(&mut self, t: f64, q0: &JointVector, occupancy: &[(f64, HumanState)]) {
+        let dt = self.params.dt;
+        self.model.forward_kinematics(q0, &mut self.poses);
+        for s in 0..self.params.horizon {
+            let mut d0 = f64::INFINITY;
+            if let Some(hs) = human_at(occupancy, t + (s + 1) as f64 * dt) {
+                for part in hs.body(&self.params.radii).parts().iter().flatten() {
+                    for c in 0..self.poses.n_capsules {
+                        if self.poses.capsule_links[c] > 0 {
+                            d0 = d0.min(
+                                capsule_capsule(&self.poses.capsules[c], &part.capsule).distance,
+                            );
+                        }
+                    }
+                }
+            }
+            self.human_clearance[s] = self
+                .params
+                .human_clearance
+                .min(d0.max(0.0) + self.params.separation_speed * (s + 1) as f64 * dt);
+        }
+    }
+
+    /// The human clearance required at step `s` (see the ramp in [`CfsPlanner::plan`]), m.
+    pub fn human_clearance_at(&self, s: usize) -> f64 {
+        self.human_clearance[s.min(self.params.horizon - 1)]
+    }
+
+    /// The starting iterate: the previous plan re-timed to `t` when it went to the same goal,
+    /// else the straight joint-space line reaching the goal at 80 % of the velocity bound.
+    fn initial_reference(&mut self, t: f64, q0: &JointVector, goal: &JointVector) {
+        let h = self.params.horizon;
+        let dt = self.params.dt;
+        let lim = self.model.limits();
+        let warm = self.has_plan && (self.current.goal - goal).amax() < 1e-9;
+        let mut steps: f64 = 1.0;
+        for j in 0..DOF {
+            let v = lim.velocity[j] * self.params.velocity_scale * 0.8;
+            steps = steps.max((goal[j] - q0[j]).abs() / (v * dt));
+        }
+        for s in 0..h {
+            let q = if warm {
+                self.current.sample(t + (s + 1) as f64 * dt).0
+            } else {
+                let f = ((s + 1) as f64 / steps.ceil()).min(1.0);
+                q0 + (goal - q0) * f
+            };
+            let q = lim.clamp(&q);
+            self.x_ref[s * DOF..(s + 1) * DOF].copy_from_slice(q.as_slice());
+        }
+    }
+
+    /// Linearises the distance constraints around `x_ref` (writes `a_nz` and `b`) and returns
+    /// the exact clearances of `x_ref`.
+    fn linearise(&mut self, t: f64, occupancy: &[(f64, HumanState)]) -> Evaluation {
+        let h = self.params.horizon;
+        let dt = self.params.dt;
+        let n_static = self.obstacles.len();
+        let mut eval = Evaluation {
+            min_human: f64::INFINITY,
+            min_static: f64::INFINITY,
+            feasible: true,
+        };
+        for s in 0..h {
+            let q = JointVector::from_column_slice(&self.x_ref[s * DOF..(s + 1) * DOF]);
+            self.model.forward_kinematics(&q, &mut self.poses);
+            let human = human_at(occupancy, t + (s + 1) as f64 * dt);
+            let parts = human.map(|hs| hs.body(&self.params.radii).parts());
+            for o in 0..n_static + 2 {
+                let (target, clearance): (Target<'_>, f64) = if o < n_static {
+                    (
+                        Target::Box(&self.obstacles[o]),
+                        self.params.static_clearance,
+                    )
+                } else {
+                    match parts.and_then(|p| p[o - n_static]) {
+                        Some(part) => (Target::Capsule(part.capsule), self.human_clearance[s]),
+                        None => (Target::None, 0.0),
+                    }
+                };
+                let best = closest_links(&self.poses, &target);
+                for (k, slot) in best.iter().enumerate() {
+                    let row = self.layout.dist_row(s, o, k);
+                    match slot {
+                        Some((link, sep)) => {
+                            let jac = self.model.point_jacobian(&self.poses, *link, &sep.point_a);
+                            let grad: RowSVector<f64, DOF> = sep.normal.transpose() * jac;
+                            for j in 0..DOF {
+                                self.a_nz[self.layout.dist_nz[s * DOF + j]
+                                    + o * LINKS_PER_OBSTACLE
+                                    + k] = -grad[j];
+                            }
+                            self.b[row] = sep.distance - (grad * q)[0] - clearance;
+                            if k == 0 {
+                                if o < n_static {
+                                    eval.min_static = eval.min_static.min(sep.distance);
+                                } else {
+                                    eval.min_human = eval.min_human.min(sep.distance);
+                                }
+                                if sep.distance < clearance - FEASIBILITY_TOL {
+                                    eval.feasible = false;
+                                }
+                            }
+                        }
+                        None => {
+                            for j in 0..DOF {
+                                self.a_nz[self.layout.dist_nz[s * DOF + j]
+                                    + o * LINKS_PER_OBSTACLE
+                                    + k] = 0.0;
+                            }
+                            self.b[row] = INACTIVE_RHS;
+                        }
+                    }
+                }
+            }
+        }
+        eval
+    }
+}
+
+enum Target<'a> {
+    Box(&'a BoxObstacle),
+    Capsule(Capsule),
+    None,
+}
+
+/// The [`LINKS_PER_OBSTACLE`] movable links closest to `target`, closest first (per link the
+/// closest of its capsules).
+fn closest_links(
+    poses: &LinkPoses,
+    target: &Target<'_>,
+) -> [Option<(usize, Separation)>; LINKS_PER_OBSTACLE] {
+    let mut per_link: [Option<Separation>; DOF + 1] = [None; DOF + 1];
+    for c in 0..poses.n_capsules {
+        let link = poses.capsule_links[c];
+        if link == 0 {
+            continue; // the root link cannot move: no joint changes its distance
+        }
+        let sep = match target {
+            Target::Box(b) if b.checks_link(link) => capsule_box(&poses.capsules[c], b),
+            Target::Capsule(cap) => Some(capsule_capsule(&poses.capsules[c], cap)),
+            _ => None,
+        };
+        if let Some(sep) = sep
+            && per_link[link].is_none_or(|p| sep.distance < p.distance)
+        {
+            per_link[link] = Some(sep);
+        }
+    }
+    let mut best: [Option<(usize, Separation)>; LINKS_PER_OBSTACLE] = [None; LINKS_PER_OBSTACLE];
+    for (link, sep) in per_link.iter().enumerate() {
+        let Some(sep) = sep else { continue };
+        let mut cand = Some((link, *sep));
+        for slot in best.iter_mut() {
+            match (slot.as_ref(), cand) {
+                (None, Some(_)) => {
+                    *slot = cand;
+                    cand = None;
+                }
+                (Some(cur), Some(c)) if c.1.distance < cur.1.distance => {
+                    cand = slot.replace(c);
+                }
+                _ => {}
+            }
+        }
+    }
+    best
+}
+
+/// The occupancy sample for time `tau`: the latest not after it, else the first.
+fn human_at(occupancy: &[(f64, HumanState)], tau: f64) -> Option<&HumanState> {
+    occupancy
+        .iter()
+        .rev()
+        .find(|(ts, _)| *ts <= tau)
+        .or(occupancy.first())
+        .map(|(_, hs)| hs)
+}
+
+/// When to replan (the paper's rule): on a new goal, or when the human–robot distance falls
+/// below `distance_threshold`, distance-triggered replans being at least `min_interval` apart.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplanTrigger {
+    /// Distance below which the planner replans, m (default 0.35).
+    pub distance_threshold: f64,
+    /// Least time between distance-triggered replans, s (default 0.5).
+    pub min_interval: f64,
+    last_time: Option<f64>,
+    last_goal: Option<JointVector>,
+}
+
+impl Default for ReplanTrigger {
+    fn default() -> Self {
+        Self::new(0.35, 0.5)
+    }
+}
+
+impl ReplanTrigger {
+    /// A trigger with the given threshold (m) and interval (s).
+    pub fn new(distance_threshold: f64, min_interval: f64) -> Self {
+        Self {
+            distance_threshold,
+            min_interval,
+            last_time: None,
+            last_goal: None,
+        }
+    }
+
+    /// Whether to replan at `t` for `goal` with the current minimum human distance; records
+    /// the replan when it says yes.
+    pub fn should_replan(&mut self, t: f64, goal: &JointVector, min_distance: f64) -> bool {
+        let new_goal = self.last_goal.is_none_or(|g| (g - goal).amax() > 1e-9);
+        let close = min_distance < self.distance_threshold
+            && self.last_time.is_none_or(|lt| t - lt >= self.min_interval);
+        if new_goal || close {
+            self.last_time = Some(t);
+            self.last_goal = Some(*goal);
+            true
+        } else {
+            false
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,287 @@
+use super::*;
+use crate::geometry::capsule_capsule;
+use crate::ssa::{SafetyController, SsaParams};
+use crate::workcell::Workcell;
+
+fn model() -> RobotModel {
+    RobotModel::from_urdf_str(include_str!("../../../urdf/lrmate200id7l.urdf")).unwrap()
+}
+
+fn human_distance(m: &RobotModel, q: &JointVector, h: &HumanState, p: &CfsParams) -> f64 {
+    let poses = m.fk(q);
+    let mut best = f64::INFINITY;
+    for part in h.body(&p.radii).parts().iter().flatten() {
+        for c in 0..poses.n_capsules {
+            if poses.capsule_links[c] > 0 {
+                best = best.min(capsule_capsule(&poses.capsules[c], &part.capsule).distance);
+            }
+        }
+    }
+    best
+}
+
+/// The cost of the module docs, written out directly.
+fn direct_cost(p: &CfsParams, pts: &[JointVector], qd0: &JointVector, g: &JointVector) -> f64 {
+    let h = p.horizon;
+    let dt = p.dt;
+    let hf = h as f64;
+    let q = |t: isize| -> JointVector {
+        if t < 0 {
+            pts[0] - qd0 * dt
+        } else if t as usize > h {
+            pts[h]
+        } else {
+            pts[t as usize]
+        }
+    };
+    let mut c = 0.0;
+    for t in 1..=h as isize {
+        c += p.w_goal / hf * (q(t) - g).norm_squared();
+        c += p.w_vel / hf * ((q(t) - q(t - 1)) / dt).norm_squared();
+    }
+    c += p.w_terminal * (q(h as isize) - g).norm_squared();
+    for t in 0..=h as isize {
+        c += p.w_acc / hf * ((q(t + 1) - q(t) * 2.0 + q(t - 1)) / (dt * dt)).norm_squared();
+    }
+    c
+}
+
+fn check_limits(m: &RobotModel, plan: &Plan, scale: f64) {
+    let lim = m.limits();
+    for (i, q) in plan.points().iter().enumerate() {
+        assert!(
+            lim.contains(q),
+            "point {i} outside the position limits: {q:?}"
+        );
+        if i > 0 {
+            let v = (q - plan.points()[i - 1]) / plan.dt;
+            for j in 0..DOF {
+                assert!(
+                    v[j].abs() <= lim.velocity[j] * scale * (1.0 + 1e-6) + 1e-6,
+                    "point {i} joint {j}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn free_space_plan_converges_to_the_goal_within_limits() {
+    let m = model();
+    let cell = Workcell::experiment(&m).unwrap();
+    let params = CfsParams::default();
+    let mut planner = CfsPlanner::new(&m, &cell.obstacles, params.clone()).unwrap();
+    let (q0, goal) = (cell.task.idle.q, cell.task.disk.q);
+    let out = planner.plan(0.0, &q0, &JointVector::zeros(), &goal, &[]);
+    assert!(out.converged(), "{:?} after {}", out.source, out.iterations);
+    let plan = out.plan;
+    assert_eq!(plan.points().len(), params.horizon + 1);
+    assert_eq!(plan.points()[0], q0);
+    check_limits(&m, &plan, params.velocity_scale);
+    assert!((plan.points()[params.horizon] - goal).amax() < 0.02);
+    assert!(plan.min_static_distance >= params.static_clearance - 1e-3);
+    for q in plan.points() {
+        assert!(cell.static_clearance(&m, q) >= params.static_clearance - 1e-3);
+    }
+    // The reported cost is the documented cost.
+    let direct = direct_cost(&params, plan.points(), &JointVector::zeros(), &goal);
+    assert!(
+        (plan.cost - direct).abs() < 1e-9 * (1.0 + direct),
+        "{} vs {direct}",
+        plan.cost
+    );
+}
+
+#[test]
+fn static_human_on_the_straight_line_is_avoided_by_plan_and_execution() {
+    let m = model();
+    let cell = Workcell::experiment(&m).unwrap();
+    let params = CfsParams::default();
+    let ssa_params = SsaParams::default();
+    // Disk → RAM: the longest straight move of the cell, across the shared zone.
+    let (q0, goal) = (cell.task.disk.q, cell.task.ram.q);
+    // The wrist sits on the flange's straight-line (joint-space) path, at the first point
+    // from half way on that leaves the start and the goal clear of d_min.
+    let (fl, off) = m.flange();
+    let human = (10..=14)
+        .map(|i| {
+            let q = q0 + (goal - q0) * (i as f64 * 0.05);
+            HumanState::wrist_at(m.frame_pose(&m.fk(&q), fl, &off).translation.vector)
+        })
+        .find(|h| {
+            human_distance(&m, &q0, h, &params) > ssa_params.d_min + 0.02
+                && human_distance(&m, &goal, h, &params) > ssa_params.d_min + 0.02
+        })
+        .expect("a blocking human position with clear start and goal");
+    assert!(
+        (0..=20).any(|i| {
+            let q = q0 + (goal - q0) * (i as f64 / 20.0);
+            human_distance(&m, &q, &human, &params) < ssa_params.d_min
+        }),
+        "the straight line must violate d_min for this test to mean anything"
+    );
+
+    let mut planner = CfsPlanner::new(&m, &cell.obstacles, params.clone()).unwrap();
+    let out = planner.plan(0.0, &q0, &JointVector::zeros(), &goal, &[(0.0, human)]);
+    assert!(out.converged(), "{:?} after {}", out.source, out.iterations);
+    check_limits(&m, &out.plan, params.velocity_scale);
+    for (s, q) in out.plan.points()[1..].iter().enumerate() {
+        let d = human_distance(&m, q, &human, &params);
+        assert!(d >= planner.human_clearance_at(s) - 1e-3, "step {s}: {d}");
+    }
+    let d_start = human_distance(&m, &q0, &human, &params);
+    assert!(
+        d_start > ssa_params.d_min,
+        "start already too close: {d_start}"
+    );
+    assert!(out.plan.min_human_distance >= params.human_clearance - 1e-3);
+    assert!(
+        (out.plan.points()[params.horizon] - goal).amax() < 0.05,
+        "reaches the goal"
+    );
+
+    // Execute at 125 Hz: u_ref = plan velocity + P feedback, through the SSA projection.
+    let mut ssa = SafetyController::new(&m, ssa_params.clone()).unwrap();
+    let dt = 0.008;
+    let mut q = q0;
+    let mut min_d = f64::INFINITY;
+    let mut min_plan_d = f64::INFINITY;
+    for k in 0..=(out.plan.end_time() / dt) as usize + 50 {
+        let t = k as f64 * dt;
+        let (q_ref, qd_ref) = out.plan.sample(t);
+        min_plan_d = min_plan_d.min(human_distance(&m, &q_ref, &human, &params));
+        let u_ref = qd_ref + (q_ref - q) * 5.0;
+        let o = ssa.project(&q, &u_ref, &[human], dt);
+        q += o.u * dt;
+        let d = human_distance(&m, &q, &human, &params);
+        min_d = min_d.min(d);
+        assert!(m.limits().contains(&q));
+    }
+    assert!(min_plan_d >= ssa_params.d_min, "sampled plan: {min_plan_d}");
+    assert!(min_d >= ssa_params.d_min, "executed: {min_d}");
+    assert!((q - goal).amax() < 0.05, "arrives: {q:?}");
+}
+
+#[test]
+fn non_convergence_keeps_a_feasible_plan_and_flags_it() {
+    let m = model();
+    let cell = Workcell::experiment(&m).unwrap();
+    let params = CfsParams {
+        max_iterations: 1,
+        ..CfsParams::default()
+    };
+    let mut planner = CfsPlanner::new(&m, &cell.obstacles, params.clone()).unwrap();
+    let (q0, goal) = (cell.task.idle.q, cell.task.disk.q);
+    let (fl, off) = m.flange();
+    let mid = q0 + (goal - q0) * 0.5;
+    let human = HumanState::wrist_at(m.frame_pose(&m.fk(&mid), fl, &off).translation.vector);
+    let out = planner.plan(0.0, &q0, &JointVector::zeros(), &goal, &[(0.0, human)]);
+    assert!(!out.converged() && !out.plan.converged);
+    assert_ne!(out.source, PlanSource::Converged);
+    check_limits(&m, &out.plan, params.velocity_scale);
+    if out.source == PlanSource::LastFeasibleIterate {
+        assert!(out.plan.min_human_distance >= params.human_clearance - 1e-3);
+    }
+    // With a converged plan in force, an impossible goal (the human sits on it) keeps it.
+    let mut planner = CfsPlanner::new(&m, &cell.obstacles, CfsParams::default()).unwrap();
+    let first = planner.plan(0.0, &q0, &JointVector::zeros(), &goal, &[]);
+    assert!(first.converged());
+    let at_goal = HumanState::wrist_at(cell.task.disk.flange_position);
+    let out = planner.plan(0.1, &q0, &JointVector::zeros(), &goal, &[(0.0, at_goal)]);
+    assert_ne!(out.source, PlanSource::Converged);
+    if out.source == PlanSource::PreviousPlan {
+        assert_eq!(out.plan.points(), first.plan.points());
+    }
+    check_limits(&m, &out.plan, 1.0);
+}
+
+#[test]
+fn plans_near_the_joint_limits_stay_inside() {
+    let m = model();
+    let params = CfsParams::default();
+    let mut planner = CfsPlanner::new(&m, &[], params.clone()).unwrap();
+    let lim = *m.limits();
+    let q0 = JointVector::from_fn(|j, _| lim.upper[j] - 0.01);
+    // A goal beyond the limits is clamped; the overshooting dynamics must not leave them.
+    let goal = JointVector::from_fn(|j, _| lim.upper[j] + 1.0);
+    let qd0 = JointVector::from_fn(|j, _| lim.velocity[j] * params.velocity_scale * 0.5);
+    let out = planner.plan(0.0, &q0, &qd0, &goal, &[]);
+    check_limits(&m, &out.plan, params.velocity_scale);
+}
+
+#[test]
+fn sample_interpolates_positions_and_velocities() {
+    let mut plan = Plan::hold(1.0, &JointVector::zeros(), 0.1);
+    plan.points[1] = JointVector::repeat(0.1);
+    plan.points[2] = JointVector::repeat(0.3);
+    plan.len = 3;
+    let (q, qd) = plan.sample(1.15);
+    assert!((q[0] - 0.2).abs() < 1e-12 && (qd[0] - 2.0).abs() < 1e-9);
+    let (q, qd) = plan.sample(5.0);
+    assert_eq!((q[3], qd[3]), (0.3, 0.0));
+    let (q, _) = plan.sample(0.0);
+    assert_eq!(q[0], 0.0);
+    assert!((plan.end_time() - 1.2).abs() < 1e-12);
+}
+
+#[test]
+fn replan_trigger_follows_the_paper_rule() {
+    let mut trig = ReplanTrigger::new(0.35, 0.5);
+    let g1 = JointVector::repeat(0.1);
+    let g2 = JointVector::repeat(0.2);
+    assert!(trig.should_replan(0.0, &g1, 1.0), "first goal");
+    assert!(!trig.should_replan(0.1, &g1, 1.0), "same goal, far human");
+    assert!(
+        !trig.should_replan(0.2, &g1, 0.3),
+        "close, but within min_interval"
+    );
+    assert!(trig.should_replan(0.6, &g1, 0.3), "close");
+    assert!(trig.should_replan(0.7, &g2, 1.0), "new goal");
+}
+
+#[test]
+fn invalid_parameters_give_their_errors() {
+    let m = model();
+    let bad = |f: &dyn Fn(&mut CfsParams)| {
+        let mut p = CfsParams::default();
+        f(&mut p);
+        CfsPlanner::new(&m, &[], p).unwrap_err()
+    };
+    assert!(matches!(bad(&|p| p.horizon = 1), CfsParamError::Horizon(1)));
+    assert!(matches!(
+        bad(&|p| p.horizon = 100),
+        CfsParamError::Horizon(100)
+    ));
+    assert!(matches!(
+        bad(&|p| p.dt = 0.0),
+        CfsParamError::Value { name: "dt", .. }
+    ));
+    assert!(matches!(
+        bad(&|p| p.w_acc = -1.0),
+        CfsParamError::Value { name: "w_acc", .. }
+    ));
+    assert!(matches!(
+        bad(&|p| p.human_clearance = f64::NAN),
+        CfsParamError::Value {
+            name: "human_clearance",
+            ..
+        }
+    ));
+    assert!(matches!(
+        bad(&|p| p.velocity_scale = 0.0),
+        CfsParamError::Value { .. }
+    ));
+    assert!(matches!(
+        bad(&|p| p.max_iterations = 0),
+        CfsParamError::Value { .. }
+    ));
+    assert!(matches!(
+        bad(&|p| p.radii.wrist = -0.1),
+        CfsParamError::Radius(_)
+    ));
+    let bad_box = BoxObstacle::new("flat", [0.0; 3], [1.0, 0.0, 1.0]);
+    assert!(matches!(
+        CfsPlanner::new(&m, &[bad_box], CfsParams::default()),
+        Err(CfsParamError::Obstacles(_))
+    ));
+}
