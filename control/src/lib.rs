@@ -22,8 +22,11 @@
 //! - [`motion`]: the joint motion model shared by the simulated controller and the study.
 //! - [`sim`]: the simulated human and the Kinect-like tracker of the study.
 //! - [`metrics`]: safety (eq. 11) and efficiency (eq. 12) of a trial.
+//! - [`cell`]: the closed-loop step: filter, predict, plan, project, command, telemetry.
+//! - [`study`]: one trial of the closed-loop study in simulation.
 //! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
 
+pub mod cell;
 pub mod cfs;
 pub mod data;
 pub mod geometry;
@@ -33,5 +36,6 @@ pub mod predict;
 pub mod robot;
 pub mod sim;
 pub mod ssa;
+pub mod study;
 pub mod telemetry;
 pub mod workcell;

@@ -20,3 +20,15 @@ pub trait HumanMotion {
     /// Time at which the motion ends, seconds.
     fn duration(&self) -> f64;
 }
+
+impl HumanMotion for crate::data::synthetic::MotionPath {
+    fn wrist(&self, t: f64) -> Vector3<f64> {
+        self.position(t)
+    }
+    fn action(&self, _t: f64) -> u32 {
+        self.motion()
+    }
+    fn duration(&self) -> f64 {
+        crate::data::synthetic::MotionPath::duration(self)
+    }
+}

@@ -1,0 +1,752 @@
+//! The closed-loop cell: one sans-IO control step of the SERoCS loop of §IV-B.
+//!
+//! Every tick [`Cell::step`] takes the time, the robot's measured joint state and the newest
+//! human observation (when one arrived) and runs, in order:
+//!
+//! 1. **T1, cognition**: the §IV-C pre-filter and the predictor ([`crate::predict`]) on each new
+//!    observation; the predictor adapts online when it is an adaptive one.
+//! 2. **Fault checks**: controller link, e-stop, stale or lost human tracking, an invalid
+//!    prediction, a missed deadline — each with a defined behaviour (below).
+//! 3. **T3, long term**: the CFS planner ([`crate::cfs`]) replans on a new task waypoint or when
+//!    the human comes closer than the replan distance (the paper's rule, §IV-B step 2).
+//! 4. **T3, short term**: the safe set algorithm ([`crate::ssa`]) projects the plan-tracking
+//!    command onto the safe set for the current and the predicted human positions.
+//! 5. **Output**: a joint position setpoint and velocity for the controller, and a
+//!    [`Telemetry`] record.
+//!
+//! `serocs run` drives exactly this step over sockets and the closed-loop study drives it in
+//! simulation: there is one copy of the control logic.
+//!
+//! ## Faults and their defined behaviour
+//! | fault | behaviour |
+//! |---|---|
+//! | controller link lost, state stale, e-stop | hold: zero velocity, setpoint = measured position; replan once fresh again |
+//! | human not seen for `human_stale_after` | hold the human at its last position with a margin growing at `human_speed_bound` |
+//! | human not seen for `human_lost_after` | stop (zero velocity) until tracking returns |
+//! | prediction NaN, inf or farther than `prediction_max_jump` from the human | ignore the prediction this tick (no-prediction behaviour) and widen the margin by `invalid_prediction_margin` |
+//! | missed deadline | the SSA uses the real elapsed time since the last tick, so its one-step bound still holds |
+//! | no feasible SSA command | the SSA's own fallback (retreat along the distance gradient or stop), flagged |
+//!
+//! ## The setpoint
+//! The FANUC driver executes joint *position* targets, so the cell integrates the safe velocity
+//! `u` into a setpoint `q_c ← q_c + u·dt` (clamped to the joint limits) and sends `(q_c, u)`. The
+//! setpoint is re-synchronised to the measured position whenever control (re)starts, and held
+//! within `max_setpoint_lead` of it so a slow arm is never commanded far ahead of where it is.
+//!
+//! Nothing here allocates after [`Cell::new`].
+
+use nalgebra::Vector3;
+
+use crate::cfs::{CfsParamError, CfsParams, CfsPlanner, Plan, PlanSource, ReplanTrigger};
+use crate::predict::{
+    MAX_HORIZON, OnlinePredictor, PredictConfig, PredictError, PredictorKind, TrainedModels,
+};
+use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
+use crate::ssa::{HumanState, MAX_HUMAN_STATES, SafetyController, SsaParamError, SsaParams};
+use crate::telemetry::{
+    LinkTelemetry, MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, Telemetry, TimingTelemetry, fault,
+};
+use crate::workcell::{Waypoint, Workcell};
+
+/// Tuning of the cell beyond the planners' and the predictor's own parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellConfig {
+    /// Nominal control period, s (default 1/125).
+    pub period: f64,
+    /// Which predictor runs.
+    pub predictor: PredictorKind,
+    /// Predictor parameters (window, horizon, RLS factors).
+    pub predict: PredictConfig,
+    /// Safety controller parameters.
+    pub ssa: SsaParams,
+    /// CFS planner parameters.
+    pub cfs: CfsParams,
+    /// Human–robot distance below which CFS replans, m (default 0.35).
+    pub replan_distance: f64,
+    /// Least time between distance-triggered replans, s (default 0.5).
+    pub replan_interval: f64,
+    /// Proportional gain pulling the command back onto the plan, 1/s (default 4).
+    pub tracking_gain: f64,
+    /// A waypoint is reached when every joint is within this of it, rad (default 0.02).
+    pub goal_tolerance: f64,
+    /// Time spent at a reached waypoint (grasp or release) before the next one, s (default 0.3).
+    pub dwell: f64,
+    /// Tracking older than this is stale: the human is held with a growing margin, s (default 0.25).
+    pub human_stale_after: f64,
+    /// Tracking older than this is lost: the robot stops, s (default 1.0).
+    pub human_lost_after: f64,
+    /// Speed bound of the human for the stale-tracking margin, m/s (default 1.6, ISO 13855).
+    pub human_speed_bound: f64,
+    /// Whether the cell expects a human. Without one (human-free reference runs) missing
+    /// tracking is not a fault.
+    pub require_human: bool,
+    /// A measured state older than this is stale, s (default 0.1).
+    pub state_stale_after: f64,
+    /// A predicted point farther than this from the current wrist marks the prediction as
+    /// diverged, m (default 1.0).
+    pub prediction_max_jump: f64,
+    /// Extra margin while the prediction is distrusted, m (default 0.05).
+    pub invalid_prediction_margin: f64,
+    /// Predicted points are inflated by this many standard deviations of their uncertainty
+    /// (default 2; the paper preset uses 0: no uncertainty margin).
+    pub uncertainty_sigmas: f64,
+    /// Largest distance between setpoint and measured joints, rad (default 0.15).
+    pub max_setpoint_lead: f64,
+}
+
+impl Default for CellConfig {
+    fn default() -> Self {
+        Self {
+            period: 1.0 / 125.0,
+            predictor: PredictorKind::SemiAdaptive,
+            predict: PredictConfig::default(),
+            ssa: SsaParams::default(),
+            cfs: CfsParams::default(),
+            replan_distance: 0.35,
+            replan_interval: 0.5,
+            tracking_gain: 4.0,
+            goal_tolerance: 0.02,
+            dwell: 0.3,
+            human_stale_after: 0.25,
+            human_lost_after: 1.0,
+            human_speed_bound: 1.6,
+            require_human: true,
+            state_stale_after: 0.1,
+            prediction_max_jump: 1.0,
+            invalid_prediction_margin: 0.05,
+            uncertainty_sigmas: 2.0,
+            max_setpoint_lead: 0.15,
+        }
+    }
+}
+
+/// Why a cell could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum CellError {
+    /// A cell parameter is out of range.
+    #[error("cell.{key}: {why}")]
+    Param {
+        /// The parameter.
+        key: &'static str,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// The predictor could not be built.
+    #[error("predictor: {0}")]
+    Predict(#[from] PredictError),
+    /// The safety controller parameters are invalid.
+    #[error("ssa: {0}")]
+    Ssa(#[from] SsaParamError),
+    /// The planner parameters are invalid.
+    #[error("cfs: {0}")]
+    Cfs(#[from] CfsParamError),
+}
+
+/// The robot's measured joint state as the controller reported it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasuredState {
+    /// Joint positions, rad.
+    pub q: JointVector,
+    /// Joint velocities, rad/s (estimated when the controller reports none).
+    pub qd: JointVector,
+    /// Age of the measurement at the tick, s.
+    pub age: f64,
+}
+
+/// One human observation, as the tracker delivered it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HumanObservation {
+    /// Capture time on the cell clock, s.
+    pub t_capture: f64,
+    /// Right wrist, `base_link`, m.
+    pub wrist: Vector3<f64>,
+    /// Right elbow when tracked, m.
+    pub elbow: Option<Vector3<f64>>,
+    /// Action label.
+    pub action: u32,
+}
+
+/// Everything the cell needs for one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellInput {
+    /// Cell time, s (monotonic).
+    pub t: f64,
+    /// The latest measured robot state, if any has arrived.
+    pub robot: Option<MeasuredState>,
+    /// A human observation that arrived since the last tick.
+    pub human: Option<HumanObservation>,
+    /// The controller can move the arm (link up, drives on, no e-stop).
+    pub motion_possible: bool,
+    /// The controller reports an e-stop.
+    pub estop: bool,
+    /// Health of the controller link (copied into telemetry).
+    pub link: LinkTelemetry,
+    /// Timing of the previous tick, as measured by the driver (copied into telemetry).
+    pub timing: TimingTelemetry,
+    /// External faults the driver raises (e.g. [`fault::ROS_DOWN`], [`fault::LCM_DOWN`]).
+    pub external_faults: u32,
+}
+
+impl CellInput {
+    /// An input with a state and nothing else, the link healthy.
+    pub fn at(t: f64, robot: Option<MeasuredState>, human: Option<HumanObservation>) -> Self {
+        Self {
+            t,
+            robot,
+            human,
+            motion_possible: true,
+            estop: false,
+            link: LinkTelemetry {
+                connected: true,
+                motion_possible: true,
+                ..LinkTelemetry::default()
+            },
+            timing: TimingTelemetry::default(),
+            external_faults: 0,
+        }
+    }
+}
+
+/// The command for the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CellCommand {
+    /// Joint position setpoint, rad.
+    pub q: JointVector,
+    /// Joint velocity at the setpoint, rad/s.
+    pub qd: JointVector,
+    /// The cell wants the arm held (a fault is active): send a stop, not a motion point.
+    pub hold: bool,
+}
+
+/// Number of predictions kept for scoring against what happened.
+const SCORE_DEPTH: usize = MAX_HORIZON + 1;
+
+/// The closed-loop cell. Build once; call [`Cell::step`] every tick.
+#[derive(Debug)]
+pub struct Cell {
+    cfg: CellConfig,
+    model: RobotModel,
+    waypoints: [Waypoint; 5],
+    predictor: OnlinePredictor,
+    ssa: SafetyController,
+    cfs: CfsPlanner,
+    trigger: ReplanTrigger,
+    poses: LinkPoses,
+    flange: (usize, nalgebra::Isometry3<f64>),
+    telemetry: Telemetry,
+    // Human state.
+    last_obs: Option<HumanObservation>,
+    last_filtered: Option<(f64, Vector3<f64>)>,
+    velocity: Vector3<f64>,
+    // Prediction scoring: predictions by the sample count they were made at, and filtered
+    // positions by sample count, both in rings.
+    samples: u64,
+    past_predictions: [Option<[Vector3<f64>; MAX_HORIZON]>; SCORE_DEPTH],
+    past_filtered: [Vector3<f64>; SCORE_DEPTH],
+    // Robot state.
+    setpoint: Option<JointVector>,
+    last_t: Option<f64>,
+    controlling: bool,
+    phase: usize,
+    dwell_since: Option<f64>,
+    task_cycles: u32,
+    first_cycle_done_at: Option<f64>,
+}
+
+impl Cell {
+    /// Builds the cell: validates every parameter, builds the predictor from `models`, the
+    /// safety controller and the planner for `model` in `workcell`.
+    pub fn new(
+        model: RobotModel,
+        workcell: &Workcell,
+        models: &TrainedModels,
+        cfg: CellConfig,
+    ) -> Result<Self, CellError> {
+        validate(&cfg)?;
+        let predictor = OnlinePredictor::new(cfg.predictor, models, &cfg.predict)?;
+        let ssa = SafetyController::new(&model, cfg.ssa.clone())?;
+        let cfs = CfsPlanner::new(&model, &workcell.obstacles, cfg.cfs.clone())?;
+        let trigger = ReplanTrigger::new(cfg.replan_distance, cfg.replan_interval);
+        let flange = model.flange();
+        let telemetry = Telemetry::empty(cfg.predictor.name());
+        Ok(Self {
+            waypoints: workcell.task.sequence(),
+            predictor,
+            ssa,
+            cfs,
+            trigger,
+            poses: LinkPoses::default(),
+            flange,
+            telemetry,
+            last_obs: None,
+            last_filtered: None,
+            velocity: Vector3::zeros(),
+            samples: 0,
+            past_predictions: [None; SCORE_DEPTH],
+            past_filtered: [Vector3::zeros(); SCORE_DEPTH],
+            setpoint: None,
+            last_t: None,
+            controlling: false,
+            phase: 0,
+            dwell_since: None,
+            task_cycles: 0,
+            first_cycle_done_at: None,
+            model,
+            cfg,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CellConfig {
+        &self.cfg
+    }
+
+    /// The robot model.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// The latest telemetry record.
+    pub fn telemetry(&self) -> &Telemetry {
+        &self.telemetry
+    }
+
+    /// The plan in force.
+    pub fn plan(&self) -> &Plan {
+        self.cfs.current()
+    }
+
+    /// The task waypoint being pursued.
+    pub fn current_waypoint(&self) -> &Waypoint {
+        &self.waypoints[self.phase]
+    }
+
+    /// Time at which the first full pass of the fetching task completed.
+    pub fn first_cycle_done_at(&self) -> Option<f64> {
+        self.first_cycle_done_at
+    }
+
+    /// The predictor.
+    pub fn predictor(&self) -> &OnlinePredictor {
+        &self.predictor
+    }
+
+    /// One control tick. Never allocates.
+    pub fn step(&mut self, input: &CellInput) -> CellCommand {
+        let t = input.t;
+        let dt_nominal = self.cfg.period;
+        // A late tick means more time passed: the SSA bound must cover the real step.
+        let dt = self
+            .last_t
+            .map(|lt| (t - lt).max(dt_nominal))
+            .unwrap_or(dt_nominal);
+        self.last_t = Some(t);
+        let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN);
+        if input.timing.jitter > dt_nominal {
+            faults |= fault::DEADLINE_MISSED;
+        }
+
+        self.telemetry.t = t;
+        self.telemetry.tick += 1;
+        self.telemetry.link = input.link;
+        self.telemetry.timing = input.timing;
+
+        // 1. T1: filter, adapt, predict on a new observation.
+        if let Some(obs) = input.human {
+            self.observe_human(&obs);
+        }
+
+        // 2. Human tracking state.
+        let age = self
+            .last_obs
+            .map(|o| t - o.t_capture)
+            .unwrap_or(f64::INFINITY);
+        let mut margin = 0.0;
+        let mut human_lost = false;
+        if self.cfg.require_human || self.last_obs.is_some() {
+            if age > self.cfg.human_lost_after {
+                faults |= fault::HUMAN_LOST;
+                human_lost = self.cfg.require_human || self.last_obs.is_some();
+            } else if age > self.cfg.human_stale_after {
+                faults |= fault::HUMAN_STALE;
+                margin += self.cfg.human_speed_bound * (age - self.cfg.human_stale_after);
+            }
+        }
+
+        // Prediction validity.
+        let mut humans = [HumanState::wrist_at(Vector3::zeros()); MAX_HUMAN_STATES];
+        let mut n_humans = 0;
+        let mut occupancy = [(0.0, HumanState::wrist_at(Vector3::zeros())); MAX_HUMAN_STATES];
+        let prediction_ok = self.prediction_usable();
+        if self.cfg.predictor != PredictorKind::NoPrediction
+            && !prediction_ok
+            && self.last_obs.is_some()
+            && self.predictor.prediction().is_some()
+        {
+            faults |= fault::PREDICTION_INVALID;
+            margin += self.cfg.invalid_prediction_margin;
+        }
+        if let Some(obs) = self.last_obs {
+            let current = HumanState {
+                wrist: obs.wrist,
+                wrist_velocity: self.velocity,
+                elbow: obs.elbow,
+                elbow_velocity: self.velocity,
+                margin,
+                time_ahead: 0.0,
+            };
+            humans[0] = current;
+            occupancy[0] = (obs.t_capture, current);
+            n_humans = 1;
+            if prediction_ok && let Some(p) = self.predictor.prediction() {
+                let step = self.cfg.predict.sample_period;
+                let mut prev = obs.wrist;
+                for i in 0..p.horizon.min(MAX_HUMAN_STATES - 1) {
+                    let at = p.t + (i + 1) as f64 * step;
+                    let sigma = if p.has_uncertainty { p.std_dev[i] } else { 0.0 };
+                    let state = HumanState {
+                        wrist: p.points[i],
+                        wrist_velocity: (p.points[i] - prev) / step,
+                        elbow: None,
+                        elbow_velocity: Vector3::zeros(),
+                        margin: margin + self.cfg.uncertainty_sigmas * sigma,
+                        time_ahead: (at - t).max(1e-6),
+                    };
+                    prev = p.points[i];
+                    humans[n_humans] = state;
+                    occupancy[n_humans] = (at, state);
+                    n_humans += 1;
+                }
+            }
+        }
+
+        // Robot state and link.
+        let fresh = input
+            .robot
+            .filter(|s| s.age <= self.cfg.state_stale_after && s.q.iter().all(|v| v.is_finite()));
+        if input.estop {
+            faults |= fault::ESTOP;
+        }
+        if fresh.is_none() || (!input.motion_possible && !input.estop) {
+            faults |= fault::LINK_LOST;
+        }
+        let Some(state) = fresh.filter(|_| input.motion_possible && !input.estop) else {
+            // Hold: nothing to command safely but "stay where you are".
+            self.controlling = false;
+            self.setpoint = None;
+            let q = input.robot.map(|s| s.q).unwrap_or_else(JointVector::zeros);
+            return self.finish(
+                t,
+                faults,
+                q,
+                input.robot.map(|s| s.qd),
+                q,
+                JointVector::zeros(),
+                true,
+                None,
+            );
+        };
+        let q = state.q;
+        if !self.controlling {
+            // (Re)start: resynchronise the setpoint and replan from where the arm is.
+            self.controlling = true;
+            self.setpoint = Some(q);
+            self.trigger = ReplanTrigger::new(self.cfg.replan_distance, self.cfg.replan_interval);
+            self.cfs.reset();
+        }
+
+        // Task progress.
+        self.advance_task(t, &state);
+        let goal = self.waypoints[self.phase].q;
+
+        // 3. T3 long term: replan on a new goal or a close human.
+        let last_min = self.telemetry.safety.min_distance;
+        let mut replanned = false;
+        if self.trigger.should_replan(t, &goal, last_min) {
+            let outcome = self
+                .cfs
+                .plan(t, &q, &state.qd, &goal, &occupancy[..n_humans]);
+            replanned = true;
+            if outcome.source != PlanSource::Converged {
+                faults |= fault::PLAN_NOT_CONVERGED;
+            }
+            self.record_plan(outcome.iterations, outcome.source == PlanSource::Converged);
+        } else if !self.telemetry.plan.converged && self.telemetry.plan.replans > 0 {
+            faults |= fault::PLAN_NOT_CONVERGED;
+        }
+
+        // 4. T3 short term: track the plan, project onto the safe set.
+        let (q_ref, qd_ref) = self.cfs.current().sample(t + dt_nominal);
+        let u_ref = qd_ref + (q_ref - q) * self.cfg.tracking_gain;
+        self.ssa.set_velocity(&state.qd);
+        let ssa = self.ssa.project(&q, &u_ref, &humans[..n_humans], dt);
+        let mut u = ssa.u;
+        if ssa.fallback {
+            faults |= fault::SSA_FALLBACK;
+        }
+        let mut hold = false;
+        if human_lost {
+            u = JointVector::zeros();
+            hold = true;
+        }
+
+        // 5. The setpoint.
+        let limits = self.model.limits();
+        let mut sp = self.setpoint.unwrap_or(q) + u * dt_nominal;
+        for j in 0..DOF {
+            let lead = self.cfg.max_setpoint_lead;
+            sp[j] = sp[j].clamp(q[j] - lead, q[j] + lead);
+        }
+        let sp = limits.clamp(&sp);
+        self.setpoint = Some(sp);
+
+        // Telemetry of the safety controller.
+        let s = &mut self.telemetry.safety;
+        s.phi_max = ssa.phi_max;
+        s.min_distance = ssa.min_distance;
+        s.active_constraints = ssa.active as u32;
+        s.intervened = ssa.intervened;
+        s.fallback = ssa.fallback;
+        if ssa.intervened {
+            s.interventions += 1;
+        }
+        if let Some(c) = ssa.closest {
+            s.closest_robot = c.robot_point;
+            s.closest_human = c.human_point;
+            s.closest_link = c.link as u32;
+        }
+        self.telemetry.plan.replanned = replanned;
+        self.telemetry.human.margin = margin;
+        self.finish(t, faults, q, Some(state.qd), sp, u, hold, Some(state.age))
+    }
+
+    /// Fills the rest of the telemetry and returns the command.
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &mut self,
+        t: f64,
+        faults: u32,
+        q: JointVector,
+        qd: Option<JointVector>,
+        q_cmd: JointVector,
+        qd_cmd: JointVector,
+        hold: bool,
+        state_age: Option<f64>,
+    ) -> CellCommand {
+        self.model.forward_kinematics(&q, &mut self.poses);
+        let flange = self
+            .model
+            .frame_pose(&self.poses, self.flange.0, &self.flange.1)
+            .translation
+            .vector;
+        let target = self.waypoints[self.phase].flange_position;
+        let r = &mut self.telemetry.robot;
+        r.q = q.into();
+        r.qd = qd.unwrap_or_else(JointVector::zeros).into();
+        r.q_cmd = q_cmd.into();
+        r.qd_cmd = qd_cmd.into();
+        r.state_age = state_age.unwrap_or(f64::INFINITY);
+        r.flange = flange;
+        r.target_distance = (flange - target).norm();
+        r.task_phase = self.phase as u32;
+        r.task_cycles = self.task_cycles;
+        if hold {
+            let s = &mut self.telemetry.safety;
+            s.intervened = false;
+            s.fallback = false;
+            s.active_constraints = 0;
+        }
+        let h = &mut self.telemetry.human;
+        h.age = self
+            .last_obs
+            .map(|o| t - o.t_capture)
+            .unwrap_or(f64::INFINITY);
+        self.telemetry.faults.update(faults);
+        CellCommand {
+            q: q_cmd,
+            qd: qd_cmd,
+            hold,
+        }
+    }
+
+    fn observe_human(&mut self, obs: &HumanObservation) {
+        let h = &mut self.telemetry.human;
+        let finite = obs.wrist.iter().all(|v| v.is_finite())
+            && obs.t_capture.is_finite()
+            && obs.elbow.is_none_or(|e| e.iter().all(|v| v.is_finite()));
+        let in_order = self.last_obs.is_none_or(|o| obs.t_capture > o.t_capture);
+        if !finite || !in_order {
+            h.rejected += 1;
+            return;
+        }
+        h.observations += 1;
+        h.tracked = true;
+        h.wrist_raw = obs.wrist;
+        h.elbow = obs.elbow;
+        h.action = obs.action;
+        self.last_obs = Some(*obs);
+        let outcome = self.predictor.observe(obs.t_capture, obs.wrist, obs.action);
+        if outcome == crate::predict::ObserveOutcome::Rejected {
+            h.rejected += 1;
+            return;
+        }
+        let filtered = self.predictor.filtered();
+        h.wrist_filtered = filtered;
+        if let Some(f) = filtered {
+            // Velocity from consecutive filtered samples; reset across gaps.
+            let period = self.cfg.predict.sample_period;
+            self.velocity = match self.last_filtered {
+                Some((tp, fp)) if obs.t_capture - tp < 1.5 * period => {
+                    (f - fp) / (obs.t_capture - tp)
+                }
+                _ => Vector3::zeros(),
+            };
+            self.last_filtered = Some((obs.t_capture, f));
+            h.velocity = self.velocity;
+            self.score_prediction(f);
+        }
+        self.update_prediction_telemetry();
+    }
+
+    /// Records the filtered position, scores the prediction made M samples ago against the M
+    /// filtered positions since, and remembers the newest prediction.
+    fn score_prediction(&mut self, filtered: Vector3<f64>) {
+        let m = self.cfg.predict.future;
+        self.samples += 1;
+        let k = self.samples as usize;
+        self.past_filtered[k % SCORE_DEPTH] = filtered;
+        let mut error = None;
+        if k > m
+            && let Some(old) = self.past_predictions[(k - m) % SCORE_DEPTH]
+        {
+            let sum: f64 = (0..m)
+                .map(|i| (old[i] - self.past_filtered[(k - m + 1 + i) % SCORE_DEPTH]).norm())
+                .sum();
+            error = Some(sum / m as f64);
+        }
+        self.telemetry.prediction.realised_error = error;
+        self.past_predictions[k % SCORE_DEPTH] = self.predictor.prediction().map(|p| p.points);
+    }
+
+    fn update_prediction_telemetry(&mut self) {
+        let usable = self.prediction_usable();
+        let p = &mut self.telemetry.prediction;
+        p.step = self.cfg.predict.sample_period;
+        match self.predictor.prediction() {
+            Some(pred) => {
+                let n = pred.horizon.min(MAX_PREDICTION_STEPS);
+                p.horizon = n;
+                p.points[..n].copy_from_slice(&pred.points[..n]);
+                p.std_dev[..n].copy_from_slice(&pred.std_dev[..n]);
+                p.has_uncertainty = pred.has_uncertainty;
+            }
+            None => p.horizon = 0,
+        }
+        p.valid = usable;
+    }
+
+    /// A prediction is used when it exists, is finite and stays within reach of the human.
+    fn prediction_usable(&self) -> bool {
+        let (Some(p), Some(obs)) = (self.predictor.prediction(), self.last_obs) else {
+            return false;
+        };
+        p.points().iter().all(|x| {
+            x.iter().all(|v| v.is_finite())
+                && (x - obs.wrist).norm() <= self.cfg.prediction_max_jump
+        }) && p.std_dev[..p.horizon].iter().all(|s| s.is_finite())
+    }
+
+    /// Moves to the next waypoint after dwelling at a reached one.
+    fn advance_task(&mut self, t: f64, state: &MeasuredState) {
+        let goal = self.waypoints[self.phase].q;
+        let reached = (state.q - goal).amax() <= self.cfg.goal_tolerance && state.qd.amax() <= 0.05;
+        if !reached {
+            self.dwell_since = None;
+            return;
+        }
+        let since = *self.dwell_since.get_or_insert(t);
+        if t - since < self.cfg.dwell {
+            return;
+        }
+        self.dwell_since = None;
+        if self.phase + 1 == self.waypoints.len() {
+            self.task_cycles += 1;
+            self.first_cycle_done_at.get_or_insert(t);
+            // The sequence starts and ends at idle: go round again from the first target.
+            self.phase = 1;
+        } else {
+            self.phase += 1;
+        }
+    }
+
+    fn record_plan(&mut self, iterations: usize, converged: bool) {
+        let plan = *self.cfs.current();
+        let tp = &mut self.telemetry.plan;
+        tp.revision += 1;
+        tp.replans += 1;
+        tp.t0 = plan.t0;
+        tp.dt = plan.dt;
+        tp.converged = converged;
+        tp.iterations = iterations as u32;
+        tp.cost = plan.cost;
+        let pts = plan.points();
+        let n = pts.len().min(MAX_PLAN_POINTS);
+        tp.len = n;
+        for (i, qp) in pts.iter().take(n).enumerate() {
+            self.model.forward_kinematics(qp, &mut self.poses);
+            tp.q[i] = (*qp).into();
+            tp.flange[i] = self
+                .model
+                .frame_pose(&self.poses, self.flange.0, &self.flange.1)
+                .translation
+                .vector;
+        }
+    }
+}
+
+fn validate(cfg: &CellConfig) -> Result<(), CellError> {
+    let positive = [
+        ("period", cfg.period),
+        ("replan_interval", cfg.replan_interval),
+        ("goal_tolerance", cfg.goal_tolerance),
+        ("human_stale_after", cfg.human_stale_after),
+        ("human_lost_after", cfg.human_lost_after),
+        ("state_stale_after", cfg.state_stale_after),
+        ("prediction_max_jump", cfg.prediction_max_jump),
+        ("max_setpoint_lead", cfg.max_setpoint_lead),
+    ];
+    for (key, v) in positive {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(CellError::Param {
+                key,
+                why: format!("must be > 0, got {v}"),
+            });
+        }
+    }
+    let non_negative = [
+        ("replan_distance", cfg.replan_distance),
+        ("tracking_gain", cfg.tracking_gain),
+        ("dwell", cfg.dwell),
+        ("human_speed_bound", cfg.human_speed_bound),
+        ("invalid_prediction_margin", cfg.invalid_prediction_margin),
+        ("uncertainty_sigmas", cfg.uncertainty_sigmas),
+    ];
+    for (key, v) in non_negative {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(CellError::Param {
+                key,
+                why: format!("must be >= 0, got {v}"),
+            });
+        }
+    }
+    if cfg.human_lost_after < cfg.human_stale_after {
+        return Err(CellError::Param {
+            key: "human_lost_after",
+            why: format!(
+                "must be >= human_stale_after ({}), got {}",
+                cfg.human_stale_after, cfg.human_lost_after
+            ),
+        });
+    }
+    Ok(())
+}

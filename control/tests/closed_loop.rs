@@ -1,0 +1,336 @@
+//! The closed-loop cell and study: determinism, a short study, and each fault's defined
+//! behaviour at the cell level.
+
+use std::sync::OnceLock;
+
+use nalgebra::Vector3;
+use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, MeasuredState};
+use serocs_control::data::synthetic::{MotionPath, SubjectParams, dataset};
+use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
+use serocs_control::robot::{JointVector, RobotModel};
+use serocs_control::study::{StudyConfig, TrialSpec, reference_run, run_trial};
+use serocs_control::telemetry::fault;
+use serocs_control::workcell::Workcell;
+
+struct Fixture {
+    model: RobotModel,
+    workcell: Workcell,
+    models: TrainedModels,
+}
+
+/// Models trained briefly (a few epochs on two subjects): the tests need working models, not
+/// good ones.
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/lrmate200id7l.urdf");
+        let model = RobotModel::from_urdf_path(urdf).expect("URDF loads");
+        let workcell = Workcell::experiment(&model).expect("workcell");
+        let mut cfg = PredictConfig::default();
+        cfg.linear_sgd.epochs = 3;
+        cfg.nn_sgd.epochs = 3;
+        let data = dataset(1, 2, 1, 20.0);
+        let models = train(&data, &cfg, &mut |_| {}).expect("training");
+        Fixture {
+            model,
+            workcell,
+            models,
+        }
+    })
+}
+
+fn short_study_config() -> StudyConfig {
+    let mut cfg = StudyConfig::new(CellConfig::default());
+    cfg.duration = 4.0;
+    cfg
+}
+
+fn human(motion: u32, trial: u32) -> MotionPath {
+    MotionPath::new(
+        motion,
+        &SubjectParams::sample(101),
+        4,
+        1000 + u64::from(trial),
+    )
+}
+
+#[test]
+fn same_seed_gives_bit_identical_metrics() {
+    let f = fixture();
+    let cfg = short_study_config();
+    let reference = reference_run(&f.model, &f.workcell, &f.models, &cfg).unwrap();
+    let spec = TrialSpec {
+        predictor: PredictorKind::SemiAdaptive,
+        motion: 1,
+        trial: 2,
+        seed: 42,
+    };
+    let path = human(1, 2);
+    let a = run_trial(
+        spec,
+        &path,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        &cfg,
+        &reference,
+    )
+    .unwrap();
+    let b = run_trial(
+        spec,
+        &path,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        &cfg,
+        &reference,
+    )
+    .unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.metrics.safety.to_bits(), b.metrics.safety.to_bits());
+    // A different sensor seed changes the trial.
+    let c = run_trial(
+        TrialSpec { seed: 43, ..spec },
+        &path,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        &cfg,
+        &reference,
+    )
+    .unwrap();
+    assert_ne!(a.metrics, c.metrics);
+}
+
+#[test]
+fn short_study_gives_sane_metrics_for_every_condition() {
+    let f = fixture();
+    let cfg = short_study_config();
+    let reference = reference_run(&f.model, &f.workcell, &f.models, &cfg).unwrap();
+    // The human-free run scores itself perfectly efficient and never sees a human.
+    assert!(reference.d_rt > 0.0);
+    assert_eq!(reference.result.metrics.efficiency, None);
+    assert_eq!(
+        reference.targets.len(),
+        (cfg.duration / cfg.cell.period).round() as usize
+    );
+    for kind in PredictorKind::ALL {
+        let path = human(0, 0);
+        let spec = TrialSpec {
+            predictor: kind,
+            motion: 0,
+            trial: 0,
+            seed: 7,
+        };
+        let r = run_trial(
+            spec,
+            &path,
+            &f.model,
+            &f.workcell,
+            &f.models,
+            &cfg,
+            &reference,
+        )
+        .unwrap();
+        let m = r.metrics;
+        assert!(m.safety.is_finite() && m.safety > 0.0, "{kind}: {m:?}");
+        assert!(m.min_distance <= m.safety, "{kind}: {m:?}");
+        let e = m.efficiency.unwrap();
+        assert!(e > 0.0 && e.is_finite(), "{kind}: {m:?}");
+        assert!(
+            m.prediction_error.is_some_and(|e| e > 0.0 && e < 0.5),
+            "{kind}: {m:?}"
+        );
+        assert!((0.0..=1.0).contains(&m.intervention_rate));
+    }
+}
+
+// ---- faults, at the cell level --------------------------------------------------------
+
+fn cell(kind: PredictorKind) -> Cell {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: kind,
+        ..CellConfig::default()
+    };
+    Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap()
+}
+
+fn state(q: JointVector) -> Option<MeasuredState> {
+    Some(MeasuredState {
+        q,
+        qd: JointVector::zeros(),
+        age: 0.0,
+    })
+}
+
+fn obs(t: f64, wrist: Vector3<f64>) -> Option<HumanObservation> {
+    Some(HumanObservation {
+        t_capture: t,
+        wrist,
+        elbow: None,
+        action: 0,
+    })
+}
+
+/// Far from the robot, inside the human's zone.
+fn far_wrist() -> Vector3<f64> {
+    Vector3::new(1.0, -0.4, 0.3)
+}
+
+#[test]
+fn link_lost_holds_and_resumes_when_state_is_fresh() {
+    let mut c = cell(PredictorKind::NoPrediction);
+    let q0 = fixture().workcell.task.idle.q;
+    let dt = c.config().period;
+    let mut t = 0.0;
+    for _ in 0..20 {
+        c.step(&CellInput::at(t, state(q0), obs(t, far_wrist())));
+        t += dt;
+    }
+    // No state at all: hold, LINK_LOST.
+    let cmd = c.step(&CellInput::at(t, None, obs(t, far_wrist())));
+    assert!(cmd.hold);
+    assert_eq!(cmd.qd, JointVector::zeros());
+    assert!(c.telemetry().faults.is_active(fault::LINK_LOST));
+    // A stale state is no better.
+    t += dt;
+    let stale = Some(MeasuredState {
+        q: q0,
+        qd: JointVector::zeros(),
+        age: 0.5,
+    });
+    assert!(c.step(&CellInput::at(t, stale, obs(t, far_wrist()))).hold);
+    // Fresh again: control resumes from the measured position.
+    t += dt;
+    let cmd = c.step(&CellInput::at(t, state(q0), obs(t, far_wrist())));
+    assert!(!cmd.hold);
+    assert!(!c.telemetry().faults.is_active(fault::LINK_LOST));
+    assert!((cmd.q - q0).amax() < 0.05);
+    assert_eq!(c.telemetry().faults.raised[0], 1);
+}
+
+#[test]
+fn estop_holds_and_is_flagged() {
+    let mut c = cell(PredictorKind::NoPrediction);
+    let q0 = fixture().workcell.task.idle.q;
+    let mut input = CellInput::at(0.0, state(q0), obs(0.0, far_wrist()));
+    input.estop = true;
+    input.motion_possible = false;
+    let cmd = c.step(&input);
+    assert!(cmd.hold);
+    assert!(c.telemetry().faults.is_active(fault::ESTOP));
+    assert!(!c.telemetry().faults.is_active(fault::LINK_LOST));
+}
+
+#[test]
+fn stale_tracking_grows_the_margin_then_lost_tracking_stops() {
+    let mut c = cell(PredictorKind::NoPrediction);
+    let q0 = fixture().workcell.task.idle.q;
+    let dt = c.config().period;
+    c.step(&CellInput::at(0.0, state(q0), obs(0.0, far_wrist())));
+    let mut t = 0.0;
+    let mut margins = Vec::new();
+    let mut stale_seen = false;
+    let mut stopped = None;
+    while t < 1.5 {
+        t += dt;
+        let cmd = c.step(&CellInput::at(t, state(q0), None));
+        let tel = c.telemetry();
+        if tel.faults.is_active(fault::HUMAN_STALE) {
+            stale_seen = true;
+            margins.push(tel.human.margin);
+        }
+        if tel.faults.is_active(fault::HUMAN_LOST) && stopped.is_none() {
+            stopped = Some(t);
+            assert!(cmd.hold);
+            assert_eq!(cmd.qd, JointVector::zeros());
+        }
+    }
+    assert!(stale_seen);
+    assert!(margins.windows(2).all(|w| w[1] >= w[0]) && margins.last().unwrap() > &0.5);
+    let stopped = stopped.expect("tracking lost after 1 s");
+    assert!((stopped - 1.0).abs() < 2.0 * dt, "{stopped}");
+    // Tracking returns: the robot moves again.
+    t += dt;
+    let cmd = c.step(&CellInput::at(t, state(q0), obs(t, far_wrist())));
+    assert!(!cmd.hold);
+    assert!(!c.telemetry().faults.is_active(fault::HUMAN_LOST));
+}
+
+#[test]
+fn nan_observation_is_rejected_and_diverged_prediction_falls_back() {
+    let mut c = cell(PredictorKind::LinearRls);
+    let q0 = fixture().workcell.task.idle.q;
+    let dt = c.config().period;
+    let period = c.config().predict.sample_period;
+    let mut t = 0.0;
+    let mut k = 0.0;
+    // Fill the window with a steady human.
+    for _ in 0..10 {
+        c.step(&CellInput::at(t, state(q0), obs(k * period, far_wrist())));
+        t += dt;
+        k += 1.0;
+    }
+    assert!(c.telemetry().prediction.valid);
+    // A NaN sample: dropped and counted.
+    let rejected = c.telemetry().human.rejected;
+    c.step(&CellInput::at(
+        t,
+        state(q0),
+        obs(k * period, Vector3::new(f64::NAN, 0.0, 0.0)),
+    ));
+    assert_eq!(c.telemetry().human.rejected, rejected + 1);
+    // A wild jump makes the extrapolation leave the human's reach: the prediction is
+    // distrusted, flagged, and the margin widens.
+    for j in 0..3 {
+        t += dt;
+        k += 1.0;
+        let w = far_wrist() + Vector3::new(0.0, 0.0, 3.0 * (j + 1) as f64);
+        c.step(&CellInput::at(t, state(q0), obs(k * period, w)));
+    }
+    let tel = c.telemetry();
+    assert!(
+        tel.faults.is_active(fault::PREDICTION_INVALID),
+        "{:?}",
+        tel.prediction
+    );
+    assert!(!tel.prediction.valid);
+    assert!(tel.human.margin >= c.config().invalid_prediction_margin);
+}
+
+#[test]
+fn missed_deadline_is_flagged_and_the_next_command_respects_limits() {
+    let mut c = cell(PredictorKind::NoPrediction);
+    let q0 = fixture().workcell.task.idle.q;
+    let dt = c.config().period;
+    c.step(&CellInput::at(0.0, state(q0), obs(0.0, far_wrist())));
+    // The next tick comes 10 periods late.
+    let t = 11.0 * dt;
+    let mut input = CellInput::at(t, state(q0), obs(t, far_wrist()));
+    input.timing.jitter = 10.0 * dt;
+    let cmd = c.step(&input);
+    assert!(c.telemetry().faults.is_active(fault::DEADLINE_MISSED));
+    let vmax = fixture().model.limits().velocity;
+    for j in 0..6 {
+        assert!(cmd.qd[j].abs() <= vmax[j] + 1e-9);
+        assert!((cmd.q[j] - q0[j]).abs() <= c.config().max_setpoint_lead + 1e-9);
+    }
+}
+
+#[test]
+fn bad_cell_parameters_name_the_key() {
+    let f = fixture();
+    let cfg = CellConfig {
+        period: -1.0,
+        ..CellConfig::default()
+    };
+    let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap_err();
+    assert!(err.to_string().starts_with("cell.period:"), "{err}");
+    let cfg = CellConfig {
+        human_lost_after: 0.1,
+        ..CellConfig::default()
+    };
+    let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap_err();
+    assert!(err.to_string().contains("human_lost_after"), "{err}");
+}
