@@ -21,6 +21,7 @@
 //!   `k` the window that ended at `k-M` and its realised future `p_s(k-M+1..=k)` form one training
 //!   pair; the model adapts on it and then predicts `x(k+1)` from `x*(k)`.
 
+mod evaluate;
 mod linear;
 mod metric;
 mod model;
@@ -32,6 +33,7 @@ pub mod rls;
 mod training;
 mod window;
 
+pub use evaluate::{TrialResult, evaluate_set, evaluate_trial};
 pub use linear::LinearModel;
 pub use metric::{ErrorStats, prediction_error};
 pub use model::{MotionModel, build_model};
