@@ -414,3 +414,87 @@ fn write_report(
     println!("wrote {}", args.out.display());
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::cmd::train;
+
+    fn common() -> CommonArgs {
+        CommonArgs {
+            frame_rate: 20.0,
+            synthetic_rate: 20.0,
+            epochs: Some(2),
+            learning_rate: None,
+            normalisation: serocs_control::predict::NormalisationMode::None,
+            lambda1: None,
+            initial_gain: None,
+            quiet: true,
+        }
+    }
+
+    #[test]
+    fn csv_files_drive_train_and_predict_eval() {
+        let dir = tempfile::tempdir().unwrap();
+        let subj = synthetic::SubjectParams::sample(7);
+        let train_set: Vec<Trajectory> = (0..4)
+            .map(|m| synthetic::generate(m, &subj, "a", m, 1, 20.0))
+            .collect();
+        let test_set: Vec<Trajectory> = (0..4)
+            .map(|m| synthetic::generate(m, &subj, "b", m, 2, 20.0))
+            .collect();
+        let (tr, te) = (dir.path().join("train.csv"), dir.path().join("test.csv"));
+        data::csv::save(&tr, &train_set).unwrap();
+        data::csv::save(&te, &test_set).unwrap();
+        let models = dir.path().join("m.json");
+        train::run(train::Args {
+            data: vec![tr.display().to_string()],
+            subject: vec![],
+            out: models.clone(),
+            common: common(),
+        })
+        .unwrap();
+        let loaded = TrainedModels::load(&models).unwrap();
+        assert_eq!(loaded.provenance.trajectories, 4);
+        assert!(loaded.provenance.sources[0].contains("train.csv"));
+        let out = dir.path().join("report/prediction.md");
+        run(Args {
+            human_assembly: None,
+            no_human_assembly: true,
+            train_csv: None,
+            test_csv: Some(te),
+            models: Some(models),
+            out: out.clone(),
+            no_report: false,
+            common: common(),
+        })
+        .unwrap();
+        let md = std::fs::read_to_string(&out).unwrap();
+        assert!(
+            md.contains("| `semi-adaptive` |")
+                && md.contains("real set skipped")
+                && md.contains("H1a")
+        );
+        assert!(dir.path().join("report/prediction_csv.svg").is_file());
+    }
+
+    #[test]
+    fn a_bad_csv_row_is_reported_with_its_position() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad.csv");
+        std::fs::write(
+            &p,
+            "t,x,y,z,action,trial,subject\n0,1,2,3,0,1,s\n0.05,1,2,oops,0,1,s\n",
+        )
+        .unwrap();
+        let e = train::run(train::Args {
+            data: vec![p.display().to_string()],
+            subject: vec![],
+            out: dir.path().join("m.json"),
+            common: common(),
+        })
+        .unwrap_err();
+        let msg = format!("{e:#}");
+        assert!(msg.contains("bad.csv:3:4"), "{msg}");
+    }
+}
