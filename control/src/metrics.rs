@@ -25,6 +25,7 @@ pub struct TrialAccumulator {
     frames_below_dmin: u64,
     interventions: u64,
     sum_prediction_error: f64,
+    sum_sq_prediction_error: f64,
     scored_predictions: u64,
 }
 
@@ -55,6 +56,9 @@ pub struct TrialMetrics {
     pub efficiency: Option<f64>,
     /// Mean prediction error over scored frames, metres (`None` without predictions).
     pub prediction_error: Option<f64>,
+    /// Standard deviation of the prediction error over the scored frames, metres (the band of
+    /// the paper's Fig. 4).
+    pub prediction_error_std: Option<f64>,
     /// Smallest human–robot distance of the trial, metres.
     pub min_distance: f64,
     /// Share of frames with the distance below `d_min`, in [0, 1].
@@ -86,6 +90,7 @@ impl TrialAccumulator {
         }
         if let Some(e) = frame.prediction_error.filter(|e| e.is_finite()) {
             self.sum_prediction_error += e;
+            self.sum_sq_prediction_error += e * e;
             self.scored_predictions += 1;
         }
     }
@@ -102,6 +107,11 @@ impl TrialAccumulator {
             efficiency: d_rt.map(|d| efficiency(d, mean_target_distance)),
             prediction_error: (self.scored_predictions > 0)
                 .then(|| self.sum_prediction_error / self.scored_predictions as f64),
+            prediction_error_std: (self.scored_predictions > 0).then(|| {
+                let n = self.scored_predictions as f64;
+                let mean = self.sum_prediction_error / n;
+                (self.sum_sq_prediction_error / n - mean * mean).max(0.0).sqrt()
+            }),
             min_distance: self.min_distance,
             share_below_dmin: self.frames_below_dmin as f64 / n,
             intervention_rate: self.interventions as f64 / n,
@@ -187,6 +197,7 @@ mod tests {
         assert!((m.mean_target_distance - 0.5).abs() < 1e-12);
         assert!((m.efficiency.unwrap() - 0.5).abs() < 1e-12);
         assert!((m.prediction_error.unwrap() - 0.2).abs() < 1e-12);
+        assert!((m.prediction_error_std.unwrap() - 0.1).abs() < 1e-12);
         assert_eq!(m.min_distance, 0.1);
         assert_eq!(m.share_below_dmin, 0.5);
         assert_eq!(m.intervention_rate, 0.25);

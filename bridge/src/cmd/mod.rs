@@ -1,4 +1,5 @@
 //! One module per `serocs` subcommand.
 
+pub(crate) mod experiment;
 pub(crate) mod predict_eval;
 pub(crate) mod train;

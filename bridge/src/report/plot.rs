@@ -202,6 +202,21 @@ pub fn scatter_svg(
     labels: &Labels,
     series: &[ScatterSeries],
 ) -> Result<(), PlotError> {
+    xy_svg(path, labels, series, false)
+}
+
+/// Draws labelled polylines with markers (e.g. a metric against a swept parameter; points in
+/// the order given) into an SVG file, axes fitted as for [`scatter_svg`].
+pub fn line_svg(path: &Path, labels: &Labels, series: &[ScatterSeries]) -> Result<(), PlotError> {
+    xy_svg(path, labels, series, true)
+}
+
+fn xy_svg(
+    path: &Path,
+    labels: &Labels,
+    series: &[ScatterSeries],
+    lines: bool,
+) -> Result<(), PlotError> {
     let pts: Vec<(f64, f64)> = series
         .iter()
         .flat_map(|s| s.points.iter().copied())
@@ -236,6 +251,14 @@ pub fn scatter_svg(
         .map_err(|x| e(x.to_string()))?;
     for (k, s) in series.iter().enumerate() {
         let colour = SERIES_COLOURS[k % SERIES_COLOURS.len()];
+        if lines {
+            chart
+                .draw_series(LineSeries::new(
+                    s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()),
+                    colour.stroke_width(2),
+                ))
+                .map_err(|x| e(x.to_string()))?;
+        }
         chart
             .draw_series(s.points.iter().map(|&p| Circle::new(p, 4, colour.filled())))
             .map_err(|x| e(x.to_string()))?
