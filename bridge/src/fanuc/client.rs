@@ -241,6 +241,11 @@ fn nap(shared: &Shared, total: Duration) {
 
 fn connect(addr: SocketAddr, timeout: Duration) -> io::Result<TcpStream> {
     let stream = TcpStream::connect_timeout(&addr, timeout)?;
+    // Connecting to a local port nobody listens on can connect the socket to itself (TCP
+    // simultaneous open when the kernel picks the same port as the source): not a controller.
+    if stream.local_addr()? == stream.peer_addr()? {
+        return Err(io::ErrorKind::ConnectionRefused.into());
+    }
     stream.set_nodelay(true)?;
     Ok(stream)
 }
@@ -347,11 +352,11 @@ fn run_connection(
 ) -> io::ErrorKind {
     loop {
         let now = Instant::now();
-        if let Some((command, stamp)) = lock(&shared.mailbox).take() {
-            link.set_command(stamp, command);
-        }
         if shared.clear_fault.swap(false, Ordering::AcqRel) {
             link.clear_fault();
+        }
+        if let Some((command, stamp)) = lock(&shared.mailbox).take() {
+            link.set_command(stamp, command);
         }
         let shutting_down = shared.shutdown.load(Ordering::Acquire);
         if shared.stop.swap(false, Ordering::AcqRel) || shutting_down {
