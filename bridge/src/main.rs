@@ -18,6 +18,8 @@ enum Command {
     Train(cmd::train::Args),
     /// Evaluate every predictor on held-out trials and write the Table I counterpart.
     PredictEval(cmd::predict_eval::Args),
+    /// Run the simulated FANUC controller (KAREL ros_relay + ros_state) on loopback.
+    SimController(cmd::sim_controller::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -32,5 +34,6 @@ fn main() -> anyhow::Result<()> {
     match cli.command {
         Command::Train(args) => cmd::train::run(args),
         Command::PredictEval(args) => cmd::predict_eval::run(args),
+        Command::SimController(args) => cmd::sim_controller::run(args),
     }
 }

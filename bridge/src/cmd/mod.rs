@@ -1,4 +1,5 @@
 //! One module per `serocs` subcommand.
 
 pub(crate) mod predict_eval;
+pub(crate) mod sim_controller;
 pub(crate) mod train;
