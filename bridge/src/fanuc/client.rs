@@ -7,7 +7,8 @@
 //! holds a mutex only for a copy of a small `Copy` value and never allocates.
 //!
 //! Both connections reconnect forever with a bounded exponential backoff
-//! ([`FanucClientConfig::backoff_min`] doubling up to [`FanucClientConfig::backoff_max`]).
+//! ([`FanucClientConfig::backoff_min`] doubling up to [`FanucClientConfig::backoff_max`]); the
+//! backoff restarts from the minimum only after a connection that lasted at least a second.
 
 use std::io::{self, Read, Write};
 use std::net::{Shutdown, SocketAddr, TcpStream};
@@ -288,7 +289,7 @@ fn motion_thread(
                 continue;
             }
         };
-        backoff = config.backoff_min;
+        let connected_at = Instant::now();
         generation += 1;
         let reader = match stream.try_clone() {
             Ok(r) => r,
@@ -333,8 +334,30 @@ fn motion_thread(
             error_at.get_or_insert(now);
         }
         publish(&link, error_at);
+        backoff = pause_after(&shared, &config, connected_at, backoff);
     }
 }
+
+/// Waits before reconnecting. A connection that lived less than [`HEALTHY`] (a peer that
+/// accepts and then sends garbage or closes) keeps growing the backoff, so such a peer is not
+/// hammered; after a healthy one the backoff starts again from the minimum.
+fn pause_after(
+    shared: &Shared,
+    config: &FanucClientConfig,
+    connected_at: Instant,
+    backoff: Duration,
+) -> Duration {
+    let backoff = if connected_at.elapsed() >= HEALTHY {
+        config.backoff_min
+    } else {
+        backoff
+    };
+    nap(shared, backoff);
+    (backoff * 2).min(config.backoff_max)
+}
+
+/// How long a connection must last to count as healthy for the backoff.
+const HEALTHY: Duration = Duration::from_secs(1);
 
 /// Serves one motion connection until it closes, a fault drops it, or shutdown. Returns the
 /// reason it closed.
@@ -469,7 +492,7 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
                 continue;
             }
         };
-        backoff = config.backoff_min;
+        let connected_at = Instant::now();
         // Short reads so silence and shutdown are noticed without a second thread.
         let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
         decoder.reset();
@@ -512,5 +535,6 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
             kind: closed,
         });
         publish(&link);
+        backoff = pause_after(&shared, &config, connected_at, backoff);
     }
 }
