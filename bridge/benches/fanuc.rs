@@ -183,7 +183,8 @@ fn client_point_round_trips() -> Vec<Duration> {
                 velocities: None,
             });
             while client.health().counters.acks < i + 1 {
-                std::hint::spin_loop();
+                // Yield, not spin: on a 2-core machine a spinning reader starves the link threads.
+                thread::yield_now();
             }
             t.elapsed()
         })
