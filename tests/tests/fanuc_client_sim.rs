@@ -319,7 +319,9 @@ fn a_hostile_peer_with_a_2_gib_length_does_not_hang_the_client() {
 fn drives_off_holds_the_point_until_power_returns() {
     let sim = SimController::spawn(SimConfig::ephemeral()).unwrap();
     let client = FanucClient::connect(client_for(&sim));
-    wait_for("connected", Duration::from_secs(3), || client.health().motion_connected);
+    wait_for("connected", Duration::from_secs(3), || {
+        client.health().motion_connected
+    });
     sim.set_drives_powered(false);
     wait_for("drives off reported", Duration::from_secs(2), || {
         client.state().and_then(|s| s.status).is_some_and(|st| {
@@ -327,14 +329,26 @@ fn drives_off_holds_the_point_until_power_returns() {
         })
     });
     client.command(at([0.3, 0.0, 0.0, 0.0, 0.0, 0.0]));
-    wait_for("acked", Duration::from_secs(2), || client.health().counters.acks == 1);
+    wait_for("acked", Duration::from_secs(2), || {
+        client.health().counters.acks == 1
+    });
     thread::sleep(Duration::from_millis(100));
-    assert_eq!(sim.joints().positions[0], 0.0, "no motion without servo power");
+    assert_eq!(
+        sim.joints().positions[0],
+        0.0,
+        "no motion without servo power"
+    );
     assert_eq!(sim.counters().points_executed, 0);
     sim.set_drives_powered(true);
-    wait_for("executed after power returns", Duration::from_secs(3), || {
-        client.state().is_some_and(|s| (s.positions[0] - 0.3).abs() < 1e-6)
-    });
+    wait_for(
+        "executed after power returns",
+        Duration::from_secs(3),
+        || {
+            client
+                .state()
+                .is_some_and(|s| (s.positions[0] - 0.3).abs() < 1e-6)
+        },
+    );
     assert_eq!(client.health().fault, None);
     shutdown_bounded(client);
 }

@@ -84,6 +84,7 @@ enum Event {
 struct Shared {
     mailbox: Mutex<Option<(JointCommand, Instant)>>,
     replaced_in_mailbox: AtomicU64,
+    dropped_before_connect: AtomicU64,
     stop: AtomicBool,
     clear_fault: AtomicBool,
     shutdown: AtomicBool,
@@ -171,6 +172,7 @@ impl FanucClient {
         h.counters.decode_errors += decode_errors;
         h.counters.state_connects = connects;
         h.counters.setpoints_replaced += self.shared.replaced_in_mailbox.load(Ordering::Relaxed);
+        h.counters.setpoints_dropped += self.shared.dropped_before_connect.load(Ordering::Relaxed);
         // The newest error of either connection.
         if let Some((e, at)) = st.last_error
             && motion_error_at.is_none_or(|m| at >= m)
@@ -308,8 +310,7 @@ fn motion_thread(
             &config,
             &shared,
             &mut link,
-            &stream,
-            generation,
+            (&stream, connected_at, generation),
             &rx,
             &mut out,
             &publish,
@@ -366,8 +367,7 @@ fn run_connection(
     config: &FanucClientConfig,
     shared: &Shared,
     link: &mut MotionLink,
-    mut stream: &TcpStream,
-    generation: u64,
+    (mut stream, connected_at, generation): (&TcpStream, Instant, u64),
     rx: &Receiver<Event>,
     out: &mut [u8; MAX_PACKET],
     publish: &dyn Fn(&MotionLink, Option<Instant>),
@@ -379,7 +379,14 @@ fn run_connection(
             link.clear_fault();
         }
         if let Some((command, stamp)) = lock(&shared.mailbox).take() {
-            link.set_command(stamp, command);
+            if stamp >= connected_at {
+                link.set_command(stamp, command);
+            } else {
+                // Handed over before this connection existed: never replayed.
+                shared
+                    .dropped_before_connect
+                    .fetch_add(1, Ordering::Relaxed);
+            }
         }
         let shutting_down = shared.shutdown.load(Ordering::Acquire);
         if shared.stop.swap(false, Ordering::AcqRel) || shutting_down {
