@@ -10,3 +10,4 @@
 pub mod fanuc;
 pub mod queue;
 pub mod report;
+pub mod rt;

@@ -14,7 +14,24 @@
 //!   network by SGD, the semi-adaptable network), plus the no-prediction baseline.
 //! - [`data`]: trajectory data sets: the documented CSV format, the human_assembly loader and
 //!   the synthetic generator of the paper's four right-wrist motions.
+//! - [`robot`]: the arm read from URDF, forward kinematics and geometric Jacobians.
+//! - [`geometry`]: link capsules, the human body, workcell boxes and their distances.
+//! - [`ssa`]: the safe set algorithm, the short-term safety controller run every cycle.
+//! - [`cfs`]: the convex feasible set planner, the long-term trajectory planner.
+//! - [`workcell`]: the workcell obstacles and the fetching task of the experiment.
+//! - [`motion`]: the joint motion model shared by the simulated controller and the study.
+//! - [`sim`]: the simulated human and the Kinect-like tracker of the study.
+//! - [`metrics`]: safety (eq. 11) and efficiency (eq. 12) of a trial.
+//! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
 
+pub mod cfs;
 pub mod data;
+pub mod geometry;
+pub mod metrics;
 pub mod motion;
 pub mod predict;
+pub mod robot;
+pub mod sim;
+pub mod ssa;
+pub mod telemetry;
+pub mod workcell;
