@@ -7,6 +7,7 @@
 //! - [`motion_link`], [`state_link`]: the client's connection state machines, time as input.
 //! - [`client`]: [`client::FanucClient`], threads and std sockets over the state machines.
 //! - [`sim`]: a KAREL-faithful simulated controller with fault injection.
+//! - [`telemetry`]: the mapping of link health to the cell's telemetry record.
 //!
 //! See `docs/fanuc.md` for the behaviour, the limits and the differences from a real cell.
 
@@ -19,3 +20,4 @@ pub mod motion_link;
 pub mod sim;
 pub mod state_link;
 pub mod stream;
+pub mod telemetry;
