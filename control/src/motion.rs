@@ -26,13 +26,10 @@
 //! (`q += v·dt` with `|Δv| ≤ a·dt`), so a joint never overshoots a target it is braking for,
 //! and positions never leave the joint limits.
 
-use nalgebra::SVector;
-
-/// Number of joints of the arm (FANUC LR Mate 200iD/7L: J1..J6).
-pub const DOF: usize = 6;
-
-/// A vector of joint values, J1..J6, in the URDF (decoupled) convention: rad, rad/s or rad/s².
-pub type JointVector = SVector<f64, DOF>;
+use crate::robot::JointLimits;
+/// The joint count and joint vector type of the robot model (J1..J6, URDF convention),
+/// re-exported so motion users need one import.
+pub use crate::robot::{DOF, JointVector};
 
 /// Joint limits of the motion model.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -62,6 +59,17 @@ impl MotionLimits {
             upper: rad([170.0, 145.0, 213.0, 190.0, 125.0, 360.0]),
             max_velocity,
             max_acceleration: max_velocity * 2.5,
+        }
+    }
+
+    /// Limits from the URDF's position and velocity limits (the URDF has no acceleration
+    /// limits: pass them, e.g. `MotionLimits::lrmate200id7l().max_acceleration`).
+    pub fn from_joint_limits(limits: &JointLimits, max_acceleration: JointVector) -> Self {
+        Self {
+            lower: limits.lower,
+            upper: limits.upper,
+            max_velocity: limits.velocity,
+            max_acceleration,
         }
     }
 
@@ -558,6 +566,31 @@ mod tests {
             let s = m.step(dt);
             check_step(&l, 0.8, &prev, &s, dt);
             prev = s;
+        }
+    }
+
+    #[test]
+    fn urdf_limits_agree_with_the_table() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/lrmate200id7l.urdf");
+        let model = crate::robot::RobotModel::from_urdf_path(path).unwrap();
+        let table = MotionLimits::lrmate200id7l();
+        let urdf = MotionLimits::from_joint_limits(model.limits(), table.max_acceleration);
+        for i in 0..DOF {
+            assert!(
+                (urdf.lower[i] - table.lower[i]).abs() < 1e-5,
+                "J{} lower",
+                i + 1
+            );
+            assert!(
+                (urdf.upper[i] - table.upper[i]).abs() < 1e-5,
+                "J{} upper",
+                i + 1
+            );
+            assert!(
+                (urdf.max_velocity[i] - table.max_velocity[i]).abs() < 1e-5,
+                "J{} vel",
+                i + 1
+            );
         }
     }
 
