@@ -297,6 +297,9 @@ fn motion_thread(
             Ok(r) => r,
             Err(_) => continue,
         };
+        // Wakes and events of earlier connections are stale: drop them before the new reader
+        // starts (a wake is not lost: the mailbox is read on the first pass anyway).
+        while rx.try_recv().is_ok() {}
         let reader_tx = tx.clone();
         let order = config.byte_order;
         let reader_thread = thread::Builder::new()
@@ -304,8 +307,6 @@ fn motion_thread(
             .spawn(move || read_motion(reader, order, generation, reader_tx))
             .expect("spawn the FANUC motion reader");
         link.on_connected(Instant::now());
-        // Wakes and replies of earlier connections are stale: drop them.
-        while rx.try_recv().is_ok() {}
         let closed = run_connection(
             &config,
             &shared,
@@ -324,6 +325,7 @@ fn motion_thread(
         }
         let _ = reader_thread.join();
         let now = Instant::now();
+        let before = link.last_error();
         link.on_disconnected(
             now,
             LinkError::Disconnected {
@@ -331,8 +333,8 @@ fn motion_thread(
                 kind: closed,
             },
         );
-        if link.last_error().is_some() {
-            error_at.get_or_insert(now);
+        if link.last_error() != before {
+            error_at = Some(now);
         }
         publish(&link, error_at);
         backoff = pause_after(&shared, &config, connected_at, backoff);
