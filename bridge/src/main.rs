@@ -20,6 +20,8 @@ enum Command {
     PredictEval(cmd::predict_eval::Args),
     /// Run the closed-loop study (Table II, Fig. 5) or its parameter sweep in simulation.
     Experiment(cmd::experiment::Args),
+    /// Run the simulated FANUC controller (KAREL ros_relay + ros_state) on loopback.
+    SimController(cmd::sim_controller::Args),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -35,5 +37,6 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => cmd::train::run(args),
         Command::PredictEval(args) => cmd::predict_eval::run(args),
         Command::Experiment(args) => cmd::experiment::run(args),
+        Command::SimController(args) => cmd::sim_controller::run(args),
     }
 }

@@ -2,4 +2,5 @@
 
 pub(crate) mod experiment;
 pub(crate) mod predict_eval;
+pub(crate) mod sim_controller;
 pub(crate) mod train;

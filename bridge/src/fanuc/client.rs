@@ -7,7 +7,8 @@
 //! holds a mutex only for a copy of a small `Copy` value and never allocates.
 //!
 //! Both connections reconnect forever with a bounded exponential backoff
-//! ([`FanucClientConfig::backoff_min`] doubling up to [`FanucClientConfig::backoff_max`]).
+//! ([`FanucClientConfig::backoff_min`] doubling up to [`FanucClientConfig::backoff_max`]); the
+//! backoff restarts from the minimum only after a connection that lasted at least a second.
 
 use std::io::{self, Read, Write};
 use std::net::{Shutdown, SocketAddr, TcpStream};
@@ -83,6 +84,7 @@ enum Event {
 struct Shared {
     mailbox: Mutex<Option<(JointCommand, Instant)>>,
     replaced_in_mailbox: AtomicU64,
+    dropped_before_connect: AtomicU64,
     stop: AtomicBool,
     clear_fault: AtomicBool,
     shutdown: AtomicBool,
@@ -170,6 +172,7 @@ impl FanucClient {
         h.counters.decode_errors += decode_errors;
         h.counters.state_connects = connects;
         h.counters.setpoints_replaced += self.shared.replaced_in_mailbox.load(Ordering::Relaxed);
+        h.counters.setpoints_dropped += self.shared.dropped_before_connect.load(Ordering::Relaxed);
         // The newest error of either connection.
         if let Some((e, at)) = st.last_error
             && motion_error_at.is_none_or(|m| at >= m)
@@ -241,6 +244,11 @@ fn nap(shared: &Shared, total: Duration) {
 
 fn connect(addr: SocketAddr, timeout: Duration) -> io::Result<TcpStream> {
     let stream = TcpStream::connect_timeout(&addr, timeout)?;
+    // Connecting to a local port nobody listens on can connect the socket to itself (TCP
+    // simultaneous open when the kernel picks the same port as the source): not a controller.
+    if stream.local_addr()? == stream.peer_addr()? {
+        return Err(io::ErrorKind::ConnectionRefused.into());
+    }
     stream.set_nodelay(true)?;
     Ok(stream)
 }
@@ -283,12 +291,15 @@ fn motion_thread(
                 continue;
             }
         };
-        backoff = config.backoff_min;
+        let connected_at = Instant::now();
         generation += 1;
         let reader = match stream.try_clone() {
             Ok(r) => r,
             Err(_) => continue,
         };
+        // Wakes and events of earlier connections are stale: drop them before the new reader
+        // starts (a wake is not lost: the mailbox is read on the first pass anyway).
+        while rx.try_recv().is_ok() {}
         let reader_tx = tx.clone();
         let order = config.byte_order;
         let reader_thread = thread::Builder::new()
@@ -296,14 +307,11 @@ fn motion_thread(
             .spawn(move || read_motion(reader, order, generation, reader_tx))
             .expect("spawn the FANUC motion reader");
         link.on_connected(Instant::now());
-        // Wakes and replies of earlier connections are stale: drop them.
-        while rx.try_recv().is_ok() {}
         let closed = run_connection(
             &config,
             &shared,
             &mut link,
-            &stream,
-            generation,
+            (&stream, connected_at, generation),
             &rx,
             &mut out,
             &publish,
@@ -317,6 +325,7 @@ fn motion_thread(
         }
         let _ = reader_thread.join();
         let now = Instant::now();
+        let before = link.last_error();
         link.on_disconnected(
             now,
             LinkError::Disconnected {
@@ -324,12 +333,34 @@ fn motion_thread(
                 kind: closed,
             },
         );
-        if link.last_error().is_some() {
-            error_at.get_or_insert(now);
+        if link.last_error() != before {
+            error_at = Some(now);
         }
         publish(&link, error_at);
+        backoff = pause_after(&shared, &config, connected_at, backoff);
     }
 }
+
+/// Waits before reconnecting. A connection that lived less than [`HEALTHY`] (a peer that
+/// accepts and then sends garbage or closes) keeps growing the backoff, so such a peer is not
+/// hammered; after a healthy one the backoff starts again from the minimum.
+fn pause_after(
+    shared: &Shared,
+    config: &FanucClientConfig,
+    connected_at: Instant,
+    backoff: Duration,
+) -> Duration {
+    let backoff = if connected_at.elapsed() >= HEALTHY {
+        config.backoff_min
+    } else {
+        backoff
+    };
+    nap(shared, backoff);
+    (backoff * 2).min(config.backoff_max)
+}
+
+/// How long a connection must last to count as healthy for the backoff.
+const HEALTHY: Duration = Duration::from_secs(1);
 
 /// Serves one motion connection until it closes, a fault drops it, or shutdown. Returns the
 /// reason it closed.
@@ -338,8 +369,7 @@ fn run_connection(
     config: &FanucClientConfig,
     shared: &Shared,
     link: &mut MotionLink,
-    mut stream: &TcpStream,
-    generation: u64,
+    (mut stream, connected_at, generation): (&TcpStream, Instant, u64),
     rx: &Receiver<Event>,
     out: &mut [u8; MAX_PACKET],
     publish: &dyn Fn(&MotionLink, Option<Instant>),
@@ -347,11 +377,18 @@ fn run_connection(
 ) -> io::ErrorKind {
     loop {
         let now = Instant::now();
-        if let Some((command, stamp)) = lock(&shared.mailbox).take() {
-            link.set_command(stamp, command);
-        }
         if shared.clear_fault.swap(false, Ordering::AcqRel) {
             link.clear_fault();
+        }
+        if let Some((command, stamp)) = lock(&shared.mailbox).take() {
+            if stamp >= connected_at {
+                link.set_command(stamp, command);
+            } else {
+                // Handed over before this connection existed: never replayed.
+                shared
+                    .dropped_before_connect
+                    .fetch_add(1, Ordering::Relaxed);
+            }
         }
         let shutting_down = shared.shutdown.load(Ordering::Acquire);
         if shared.stop.swap(false, Ordering::AcqRel) || shutting_down {
@@ -464,7 +501,7 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
                 continue;
             }
         };
-        backoff = config.backoff_min;
+        let connected_at = Instant::now();
         // Short reads so silence and shutdown are noticed without a second thread.
         let _ = stream.set_read_timeout(Some(Duration::from_millis(50)));
         decoder.reset();
@@ -507,5 +544,6 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
             kind: closed,
         });
         publish(&link);
+        backoff = pause_after(&shared, &config, connected_at, backoff);
     }
 }
