@@ -110,7 +110,9 @@ impl TrialAccumulator {
             prediction_error_std: (self.scored_predictions > 0).then(|| {
                 let n = self.scored_predictions as f64;
                 let mean = self.sum_prediction_error / n;
-                (self.sum_sq_prediction_error / n - mean * mean).max(0.0).sqrt()
+                (self.sum_sq_prediction_error / n - mean * mean)
+                    .max(0.0)
+                    .sqrt()
             }),
             min_distance: self.min_distance,
             share_below_dmin: self.frames_below_dmin as f64 / n,

@@ -13,15 +13,19 @@ use std::time::Instant;
 use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
+use serocs_bridge::report::markdown;
+use serocs_bridge::report::plot::{self, BandSeries, Labels, ScatterSeries};
 use serocs_control::cell::CellConfig;
-use serocs_control::data::synthetic::{MOTION_NAMES, MOTIONS, MotionPath, SubjectParams, paper_split};
+use serocs_control::data::synthetic::{
+    MOTION_NAMES, MOTIONS, MotionPath, SubjectParams, paper_split,
+};
 use serocs_control::metrics::MeanVar;
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
 use serocs_control::robot::RobotModel;
-use serocs_control::study::{Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial};
+use serocs_control::study::{
+    Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial,
+};
 use serocs_control::workcell::Workcell;
-use serocs_bridge::report::markdown;
-use serocs_bridge::report::plot::{self, BandSeries, Labels, ScatterSeries};
 
 use super::train::progress_bar;
 
@@ -73,13 +77,21 @@ pub(crate) struct Args {
 
 /// The URDF shipped with the workspace.
 pub(crate) fn default_urdf() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../control/urdf/lrmate200id7l.urdf"))
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../control/urdf/lrmate200id7l.urdf"
+    ))
 }
 
 /// Models from a file, or trained on the shipped synthetic set with a progress bar.
-pub(crate) fn models(path: Option<&Path>, cfg: &PredictConfig, quiet: bool) -> anyhow::Result<TrainedModels> {
+pub(crate) fn models(
+    path: Option<&Path>,
+    cfg: &PredictConfig,
+    quiet: bool,
+) -> anyhow::Result<TrainedModels> {
     if let Some(p) = path {
-        return TrainedModels::load(p).with_context(|| format!("loading models from {}", p.display()));
+        return TrainedModels::load(p)
+            .with_context(|| format!("loading models from {}", p.display()));
     }
     let (train_set, _) = paper_split(1.0 / cfg.sample_period);
     let mut progress = progress_bar("training", quiet);
@@ -143,9 +155,11 @@ fn bar(n: u64, label: &str, quiet: bool) -> ProgressBar {
     }
     let pb = ProgressBar::new(n);
     pb.set_style(
-        ProgressStyle::with_template("{prefix:>12} [{bar:40}] {pos}/{len} trials {elapsed} eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{prefix:>12} [{bar:40}] {pos}/{len} trials {elapsed} eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     pb.set_prefix(label.to_string());
     pb
@@ -178,7 +192,15 @@ fn run_all(
         .par_iter()
         .map(|spec| {
             let human = human_of(spec.motion, spec.trial, base_seed, cfg.duration);
-            let r = run_trial(*spec, &human, &setup.model, &setup.workcell, &setup.models, cfg, reference);
+            let r = run_trial(
+                *spec,
+                &human,
+                &setup.model,
+                &setup.workcell,
+                &setup.models,
+                cfg,
+                reference,
+            );
             pb.inc(1);
             r
         })
@@ -210,7 +232,10 @@ fn summarise(results: &[TrialResult], kind: PredictorKind) -> Summary {
             .collect();
         MeanVar::of(&v)
     };
-    let mine: Vec<&TrialResult> = results.iter().filter(|r| r.spec.predictor == kind).collect();
+    let mine: Vec<&TrialResult> = results
+        .iter()
+        .filter(|r| r.spec.predictor == kind)
+        .collect();
     Summary {
         kind,
         safety: of(&|r| Some(r.metrics.safety)),
@@ -228,10 +253,19 @@ fn summarise(results: &[TrialResult], kind: PredictorKind) -> Summary {
 
 pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
-    anyhow::ensure!(args.rate_hz > 0.0, "--rate-hz must be > 0, got {}", args.rate_hz);
-    anyhow::ensure!(args.duration > 1.0, "--duration must be > 1 s, got {}", args.duration);
+    anyhow::ensure!(
+        args.rate_hz > 0.0,
+        "--rate-hz must be > 0, got {}",
+        args.rate_hz
+    );
+    anyhow::ensure!(
+        args.duration > 1.0,
+        "--duration must be > 1 s, got {}",
+        args.duration
+    );
     let urdf = args.urdf.clone().unwrap_or_else(default_urdf);
-    let model = RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let model =
+        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
     let workcell = Workcell::experiment(&model)?;
     let cell = cell_preset(&args.preset)?;
     let models = models(args.model.as_deref(), &cell.predict, args.quiet)?;
@@ -248,10 +282,21 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let reference = reference_run(&setup.model, &setup.workcell, &setup.models, &cfg)?;
     let total = PredictorKind::ALL.len() as u64 * u64::from(MOTIONS) * u64::from(args.trials);
     let pb = bar(total, "study", args.quiet);
-    let results = run_all(&setup, &cfg, &reference, &PredictorKind::ALL, args.trials, args.seed, &pb)?;
+    let results = run_all(
+        &setup,
+        &cfg,
+        &reference,
+        &PredictorKind::ALL,
+        args.trials,
+        args.seed,
+        &pb,
+    )?;
     pb.finish_and_clear();
     let wall = started.elapsed().as_secs_f64();
-    let summaries: Vec<Summary> = PredictorKind::ALL.iter().map(|&k| summarise(&results, k)).collect();
+    let summaries: Vec<Summary> = PredictorKind::ALL
+        .iter()
+        .map(|&k| summarise(&results, k))
+        .collect();
     print_table(&summaries);
     eprintln!(
         "{} trials in {wall:.1} s on {} threads ({:.1} trials/s)",
@@ -283,13 +328,21 @@ fn print_table(s: &[Summary]) {
 }
 
 fn f4(v: f64) -> String {
-    if v.is_finite() { format!("{v:.4}") } else { "–".into() }
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        "–".into()
+    }
 }
 
 /// Welch's t statistic of the difference of two means (a > b when positive).
 fn welch_t(a: &MeanVar, b: &MeanVar) -> f64 {
     let se = (a.variance / a.n as f64 + b.variance / b.n as f64).sqrt();
-    if se > 0.0 { (a.mean - b.mean) / se } else { f64::NAN }
+    if se > 0.0 {
+        (a.mean - b.mean) / se
+    } else {
+        f64::NAN
+    }
 }
 
 /// Spearman rank correlation of two equally long samples (no tie correction: values are
@@ -331,7 +384,12 @@ fn write_report(
 ) -> anyhow::Result<()> {
     let dir = args.out.parent().unwrap_or(Path::new(".")).to_path_buf();
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let stem = args.out.file_stem().and_then(|s| s.to_str()).unwrap_or("experiment").to_string();
+    let stem = args
+        .out
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("experiment")
+        .to_string();
     let fig5 = dir.join(format!("{stem}-fig5-score-map.svg"));
     let fig4 = dir.join(format!("{stem}-fig4-prediction-error.svg"));
     let fig_safety = dir.join(format!("{stem}-safety-per-trial.svg"));
@@ -374,12 +432,21 @@ fn write_report(
             let v = ordered(k);
             BandSeries {
                 label: k.paper_name().to_string(),
-                mean: v.iter().map(|r| r.metrics.prediction_error.unwrap_or(f64::NAN)).collect(),
-                std: v.iter().map(|r| r.metrics.prediction_error_std.unwrap_or(0.0)).collect(),
+                mean: v
+                    .iter()
+                    .map(|r| r.metrics.prediction_error.unwrap_or(f64::NAN))
+                    .collect(),
+                std: v
+                    .iter()
+                    .map(|r| r.metrics.prediction_error_std.unwrap_or(0.0))
+                    .collect(),
             }
         })
         .collect();
-    let classes: Vec<u32> = ordered(predictors[0]).iter().map(|r| r.spec.motion).collect();
+    let classes: Vec<u32> = ordered(predictors[0])
+        .iter()
+        .map(|r| r.spec.motion)
+        .collect();
     let spans = plot::spans_of(&classes, |c| MOTION_NAMES[c as usize].to_string());
     plot::error_band_svg(
         &fig4,
@@ -415,7 +482,10 @@ fn write_report(
     )?;
 
     let mut md = String::new();
-    let _ = writeln!(md, "# Closed-loop study (Table II and Fig. 5 counterparts)\n");
+    let _ = writeln!(
+        md,
+        "# Closed-loop study (Table II and Fig. 5 counterparts)\n"
+    );
     let _ = writeln!(
         md,
         "Every predictor and the no-prediction baseline drive the same SERoCS robot (CFS long-term \
@@ -428,7 +498,11 @@ fn write_report(
         args.trials,
         results.len()
     );
-    let _ = writeln!(md, "Command (from the repository root, release build):\n\n```bash\n{}\n```\n", command_line(args));
+    let _ = writeln!(
+        md,
+        "Command (from the repository root, release build):\n\n```bash\n{}\n```\n",
+        command_line(args)
+    );
     let _ = writeln!(
         md,
         "Set-up: control loop {:.0} Hz, tracker {:.0} Hz with σ = {:.3} m per axis and {:.0} ms latency, \
@@ -454,10 +528,18 @@ fn write_report(
             .map(|t| format!("{t:.2} s"))
             .unwrap_or("— (not within the trial)".into()),
     );
-    let _ = writeln!(md, "Wall time of the study: {wall:.1} s on {} threads.\n", rayon::current_num_threads());
+    let _ = writeln!(
+        md,
+        "Wall time of the study: {wall:.1} s on {} threads.\n",
+        rayon::current_num_threads()
+    );
 
     let _ = writeln!(md, "## Table II counterpart\n");
-    let _ = writeln!(md, "Mean and (sample) variance over the {} trials of each condition.\n", MOTIONS * args.trials);
+    let _ = writeln!(
+        md,
+        "Mean and (sample) variance over the {} trials of each condition.\n",
+        MOTIONS * args.trials
+    );
     let rows: Vec<Vec<String>> = summaries
         .iter()
         .map(|s| {
@@ -471,7 +553,13 @@ fn write_report(
         })
         .collect();
     md.push_str(&markdown::table(
-        &["condition", "safety mean (m)", "safety variance (m²)", "efficiency mean", "efficiency variance"],
+        &[
+            "condition",
+            "safety mean (m)",
+            "safety variance (m²)",
+            "efficiency mean",
+            "efficiency variance",
+        ],
         &rows,
     ));
     let _ = writeln!(md, "\n## Further metrics\n");
@@ -480,13 +568,21 @@ fn write_report(
         .map(|s| {
             vec![
                 s.kind.paper_name().to_string(),
-                format!("{} ± {}", f4(s.prediction.mean), f4(s.prediction.variance.sqrt())),
+                format!(
+                    "{} ± {}",
+                    f4(s.prediction.mean),
+                    f4(s.prediction.variance.sqrt())
+                ),
                 f4(s.min_distance.mean),
                 format!("{:.2} %", 100.0 * s.below.mean),
                 format!("{:.1} %", 100.0 * s.intervention.mean),
                 format!("{:.1}", s.replans.mean),
                 format!("{}/{}", s.completed, s.trials),
-                if s.completed > 0 { format!("{:.2}", s.completion.mean) } else { "–".into() },
+                if s.completed > 0 {
+                    format!("{:.2}", s.completion.mean)
+                } else {
+                    "–".into()
+                },
             ]
         })
         .collect();
@@ -512,10 +608,16 @@ fn write_report(
     let _ = writeln!(md, "## Figures\n");
     for (title, path) in [
         ("Fig. 5 counterpart: safety vs efficiency per trial", &fig5),
-        ("Fig. 4 counterpart: per-trial closed-loop prediction error (±1 std over the trial)", &fig4),
+        (
+            "Fig. 4 counterpart: per-trial closed-loop prediction error (±1 std over the trial)",
+            &fig4,
+        ),
         ("Safety per trial", &fig_safety),
     ] {
-        let name = path.file_name().and_then(|n| n.to_str()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default();
         let _ = writeln!(md, "**{title}**\n\n![{title}]({name})\n");
     }
 
@@ -571,7 +673,12 @@ fn write_report(
          ρ = −1 or −0.8 is meaningful). Efficiency per predictor: {}.\n",
         preds
             .iter()
-            .map(|s| format!("{} {} (error {})", s.kind.paper_name(), f4(s.efficiency.mean), f4(s.prediction.mean)))
+            .map(|s| format!(
+                "{} {} (error {})",
+                s.kind.paper_name(),
+                f4(s.efficiency.mean),
+                f4(s.prediction.mean)
+            ))
             .collect::<Vec<_>>()
             .join(", ")
     );
@@ -603,7 +710,10 @@ fn write_report(
             ]);
         }
     }
-    md.push_str(&markdown::table(&["motion", "trial", "human seed", "sensor seed"], &rows));
+    md.push_str(&markdown::table(
+        &["motion", "trial", "human seed", "sensor seed"],
+        &rows,
+    ));
     std::fs::write(&args.out, md).with_context(|| format!("writing {}", args.out.display()))?;
     Ok(())
 }
@@ -617,10 +727,26 @@ struct Sweep {
 
 fn sweep(args: &Args, setup: &Setup, cell: CellConfig) -> anyhow::Result<()> {
     let sweeps = [
-        Sweep { name: "lambda1", unit: "", values: vec![0.95, 0.98, 0.99, 0.998, 1.0] },
-        Sweep { name: "horizon M", unit: "steps", values: vec![1.0, 3.0, 5.0, 8.0] },
-        Sweep { name: "control rate", unit: "Hz", values: vec![20.0, 50.0, 125.0, 250.0] },
-        Sweep { name: "sensing noise", unit: "m", values: vec![0.0, 0.01, 0.015, 0.03, 0.05] },
+        Sweep {
+            name: "lambda1",
+            unit: "",
+            values: vec![0.95, 0.98, 0.99, 0.998, 1.0],
+        },
+        Sweep {
+            name: "horizon M",
+            unit: "steps",
+            values: vec![1.0, 3.0, 5.0, 8.0],
+        },
+        Sweep {
+            name: "control rate",
+            unit: "Hz",
+            values: vec![20.0, 50.0, 125.0, 250.0],
+        },
+        Sweep {
+            name: "sensing noise",
+            unit: "m",
+            values: vec![0.0, 0.01, 0.015, 0.03, 0.05],
+        },
     ];
     let conditions = [PredictorKind::NoPrediction, PredictorKind::SemiAdaptive];
     let started = Instant::now();
@@ -642,7 +768,8 @@ fn sweep(args: &Args, setup: &Setup, cell: CellConfig) -> anyhow::Result<()> {
     std::fs::create_dir_all(&dir)?;
     for sw in &sweeps {
         let mut rows = Vec::new();
-        let mut safety: Vec<(PredictorKind, Vec<(f64, f64)>)> = conditions.iter().map(|&k| (k, Vec::new())).collect();
+        let mut safety: Vec<(PredictorKind, Vec<(f64, f64)>)> =
+            conditions.iter().map(|&k| (k, Vec::new())).collect();
         let mut efficiency = safety.clone();
         for &v in &sw.values {
             let mut c = cell.clone();
@@ -679,7 +806,15 @@ fn sweep(args: &Args, setup: &Setup, cell: CellConfig) -> anyhow::Result<()> {
                 &format!("{} {v}", sw.name),
                 args.quiet,
             );
-            let results = run_all(&local, &cfg, &reference, &conditions, args.sweep_trials, args.seed, &pb)?;
+            let results = run_all(
+                &local,
+                &cfg,
+                &reference,
+                &conditions,
+                args.sweep_trials,
+                args.seed,
+                &pb,
+            )?;
             pb.finish_and_clear();
             for (i, &k) in conditions.iter().enumerate() {
                 let s = summarise(&results, k);
@@ -696,36 +831,64 @@ fn sweep(args: &Args, setup: &Setup, cell: CellConfig) -> anyhow::Result<()> {
             }
         }
         let slug = sw.name.replace(' ', "-");
-        let stem = args.out.file_stem().and_then(|s| s.to_str()).unwrap_or("experiment");
+        let stem = args
+            .out
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("experiment");
         let fig = dir.join(format!("{stem}-sweep-{slug}.svg"));
         let mut series = Vec::new();
         for (k, pts) in &safety {
-            series.push(ScatterSeries { label: format!("safety, {}", k.paper_name()), points: pts.clone() });
+            series.push(ScatterSeries {
+                label: format!("safety, {}", k.paper_name()),
+                points: pts.clone(),
+            });
         }
         for (k, pts) in &efficiency {
-            series.push(ScatterSeries { label: format!("efficiency, {}", k.paper_name()), points: pts.clone() });
+            series.push(ScatterSeries {
+                label: format!("efficiency, {}", k.paper_name()),
+                points: pts.clone(),
+            });
         }
         plot::line_svg(
             &fig,
             &Labels {
                 title: format!("Safety and efficiency vs {}", sw.name),
-                x: if sw.unit.is_empty() { sw.name.to_string() } else { format!("{} ({})", sw.name, sw.unit) },
+                x: if sw.unit.is_empty() {
+                    sw.name.to_string()
+                } else {
+                    format!("{} ({})", sw.name, sw.unit)
+                },
                 y: "safety (m) / efficiency".into(),
             },
             &series,
         )?;
         let _ = writeln!(md, "## {}\n", sw.name);
         md.push_str(&markdown::table(
-            &[sw.name, "condition", "safety (m)", "efficiency", "prediction error (m)", "time below d_min"],
+            &[
+                sw.name,
+                "condition",
+                "safety (m)",
+                "efficiency",
+                "prediction error (m)",
+                "time below d_min",
+            ],
             &rows,
         ));
         let name = fig.file_name().and_then(|n| n.to_str()).unwrap_or_default();
         let _ = writeln!(md, "\n![{}]({name})\n", sw.name);
     }
-    let _ = writeln!(md, "Wall time of the sweep: {:.1} s.", started.elapsed().as_secs_f64());
+    let _ = writeln!(
+        md,
+        "Wall time of the sweep: {:.1} s.",
+        started.elapsed().as_secs_f64()
+    );
     let out = dir.join(format!(
         "{}-sweep.md",
-        args.out.file_stem().and_then(|s| s.to_str()).unwrap_or("experiment")
+        args.out
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .unwrap_or("experiment")
     ));
     std::fs::write(&out, md).with_context(|| format!("writing {}", out.display()))?;
     eprintln!("wrote {}", out.display());
@@ -759,8 +922,16 @@ mod tests {
 
     #[test]
     fn welch_t_hand_case() {
-        let a = MeanVar { mean: 1.0, variance: 0.5, n: 50 };
-        let b = MeanVar { mean: 0.8, variance: 0.5, n: 50 };
+        let a = MeanVar {
+            mean: 1.0,
+            variance: 0.5,
+            n: 50,
+        };
+        let b = MeanVar {
+            mean: 0.8,
+            variance: 0.5,
+            n: 50,
+        };
         assert!((welch_t(&a, &b) - 0.2 / (0.02f64).sqrt()).abs() < 1e-12);
     }
 

@@ -254,7 +254,10 @@ fn xy_svg(
         if lines {
             chart
                 .draw_series(LineSeries::new(
-                    s.points.iter().copied().filter(|(x, y)| x.is_finite() && y.is_finite()),
+                    s.points
+                        .iter()
+                        .copied()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite()),
                     colour.stroke_width(2),
                 ))
                 .map_err(|x| e(x.to_string()))?;
