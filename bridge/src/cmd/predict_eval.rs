@@ -187,6 +187,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // 2. human_assembly, subject-wise, both ways.
     match human_assembly_dir(&args) {
         Some(dir) if dir.is_dir() => {
+            let dir = std::fs::canonicalize(&dir).unwrap_or(dir);
             let set = human_assembly::load(&dir, args.common.frame_rate)?;
             let cfg = args.common.config(1.0 / args.common.frame_rate)?;
             let mut subjects: Vec<String> = set.trajectories.iter().map(|t| t.subject.clone()).collect();
@@ -272,7 +273,7 @@ fn results_table(s: &Study) -> String {
                 format!("`{k}`"),
                 k.paper_name().to_string(),
                 format!("{:.4}", st.mean()),
-                format!("{:.4}", st.variance()),
+                format!("{:.6}", st.variance()),
                 format!("{:.4}", st.std_dev()),
                 format!("{}", st.count()),
                 format!("{}", trials.len()),
@@ -378,6 +379,14 @@ fn write_report(
     }
     md.push('\n');
     md.push_str("Paper (Table I, real Kinect data): RLS w NN 0.1209 m / 0.0002 m²; RLS w/o NN 0.1447 / 0.0032; NN 0.2304 / 0.0021; LTM 0.4678 / 0.0012.\n\n");
+    md.push_str(
+        "How to read: compare rankings, not magnitudes. Our errors are an order of magnitude below Table I: the synthetic \
+         wrist follows smooth minimum-jerk reaches, and the human_assembly wrist moves about 4.5 mm per frame, so M = 3 \
+         steps ahead it has moved only centimetres. The paper's 0.12–0.47 m suggest faster motion, a longer effective \
+         horizon or a different error definition, which its text does not let us recover. Hypothesis 1 (online \
+         adaptation improves accuracy; nonlinear models are more accurate) is judged per data set below as H1a and H1b, \
+         from the mean errors.\n\n",
+    );
     for s in studies {
         let _ = writeln!(md, "## {}\n", s.title);
         let _ = writeln!(md, "- train: {}\n- test: {}\n", s.train_desc, s.test_desc);

@@ -126,21 +126,28 @@ impl RlsPaa {
         self.ph.gemv(1.0, &self.p, &hv, 0.0);
         let s = hv.dot(&self.ph);
         let denom = self.lambda1 + self.lambda2 * s;
-        // P ← (P − λ2/denom · ph phᵀ) / λ1
-        self.p.ger(-self.lambda2 / denom, &self.ph, &self.ph, 1.0);
-        self.p.scale_mut(1.0 / self.lambda1);
+        let c = self.lambda2 / denom;
+        let inv_l1 = 1.0 / self.lambda1;
+        if self.guard.symmetrise {
+            // P ← (P − c·ph phᵀ)/λ1 on the upper triangle, mirrored: P stays exactly symmetric
+            // (this is the re-symmetrisation, fused into the update) at half the arithmetic.
+            let ph = self.ph.as_slice();
+            let p = self.p.as_mut_slice(); // column-major, n×n
+            for j in 0..n {
+                let cj = c * ph[j];
+                for i in 0..=j {
+                    let v = (p[i + j * n] - cj * ph[i]) * inv_l1;
+                    p[i + j * n] = v;
+                    p[j + i * n] = v;
+                }
+            }
+        } else {
+            self.p.ger(-c, &self.ph, &self.ph, 1.0);
+            self.p.scale_mut(inv_l1);
+        }
         // gain = P(k+1) h = ph / denom ; W ← W + e gainᵀ
         self.ph.scale_mut(1.0 / denom);
         self.w.ger(1.0, &self.e, &self.ph, 1.0);
-        if self.guard.symmetrise {
-            for i in 0..n {
-                for j in (i + 1)..n {
-                    let a = 0.5 * (self.p[(i, j)] + self.p[(j, i)]);
-                    self.p[(i, j)] = a;
-                    self.p[(j, i)] = a;
-                }
-            }
-        }
         let tr = self.p.trace();
         if tr > self.max_trace {
             self.p.scale_mut(self.max_trace / tr);
