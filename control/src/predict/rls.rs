@@ -129,16 +129,14 @@ impl RlsPaa {
         let c = self.lambda2 / denom;
         let inv_l1 = 1.0 / self.lambda1;
         if self.guard.symmetrise {
-            // P ← (P − c·ph phᵀ)/λ1 on the upper triangle, mirrored: P stays exactly symmetric
-            // (this is the re-symmetrisation, fused into the update) at half the arithmetic.
+            // P ← (P − c·(ph_i·ph_j))/λ1, column by column (contiguous). Because IEEE products
+            // commute, entry (i, j) and (j, i) get bit-identical values: a symmetric P stays
+            // exactly symmetric, which is the re-symmetrisation fused into the update.
             let ph = self.ph.as_slice();
             let p = self.p.as_mut_slice(); // column-major, n×n
-            for j in 0..n {
-                let cj = c * ph[j];
-                for i in 0..=j {
-                    let v = (p[i + j * n] - cj * ph[i]) * inv_l1;
-                    p[i + j * n] = v;
-                    p[j + i * n] = v;
+            for (col, &phj) in p.chunks_exact_mut(n).zip(ph) {
+                for (pij, &phi) in col.iter_mut().zip(ph) {
+                    *pij = (*pij - c * (phi * phj)) * inv_l1;
                 }
             }
         } else {
