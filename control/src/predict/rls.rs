@@ -126,21 +126,26 @@ impl RlsPaa {
         self.ph.gemv(1.0, &self.p, &hv, 0.0);
         let s = hv.dot(&self.ph);
         let denom = self.lambda1 + self.lambda2 * s;
-        // P ← (P − λ2/denom · ph phᵀ) / λ1
-        self.p.ger(-self.lambda2 / denom, &self.ph, &self.ph, 1.0);
-        self.p.scale_mut(1.0 / self.lambda1);
+        let c = self.lambda2 / denom;
+        let inv_l1 = 1.0 / self.lambda1;
+        if self.guard.symmetrise {
+            // P ← (P − c·(ph_i·ph_j))/λ1, column by column (contiguous). Because IEEE products
+            // commute, entry (i, j) and (j, i) get bit-identical values: a symmetric P stays
+            // exactly symmetric, which is the re-symmetrisation fused into the update.
+            let ph = self.ph.as_slice();
+            let p = self.p.as_mut_slice(); // column-major, n×n
+            for (col, &phj) in p.chunks_exact_mut(n).zip(ph) {
+                for (pij, &phi) in col.iter_mut().zip(ph) {
+                    *pij = (*pij - c * (phi * phj)) * inv_l1;
+                }
+            }
+        } else {
+            self.p.ger(-c, &self.ph, &self.ph, 1.0);
+            self.p.scale_mut(inv_l1);
+        }
         // gain = P(k+1) h = ph / denom ; W ← W + e gainᵀ
         self.ph.scale_mut(1.0 / denom);
         self.w.ger(1.0, &self.e, &self.ph, 1.0);
-        if self.guard.symmetrise {
-            for i in 0..n {
-                for j in (i + 1)..n {
-                    let a = 0.5 * (self.p[(i, j)] + self.p[(j, i)]);
-                    self.p[(i, j)] = a;
-                    self.p[(j, i)] = a;
-                }
-            }
-        }
         let tr = self.p.trace();
         if tr > self.max_trace {
             self.p.scale_mut(self.max_trace / tr);
