@@ -351,28 +351,44 @@ impl CfsPlanner {
         self.human_clearance[s.min(self.params.horizon - 1)]
     }
 
-    /// The starting iterate: the previous plan re-timed to `t` when it went to the same goal,
-    /// else the straight joint-space line reaching the goal at 80 % of the velocity bound.
-    fn initial_reference(&mut self, t: f64, q0: &JointVector, goal: &JointVector) {
-        let h = self.params.horizon;
+    /// The straight joint-space line from `q0` reaching `goal` at 80 % of the velocity bound
+    /// and holding it, as plan points after the start (`x[s*6 + j]`): the cold-start iterate.
+    pub fn straight_line(&self, q0: &JointVector, goal: &JointVector) -> Vec<f64> {
+        let mut x = vec![0.0; self.params.horizon * DOF];
+        self.fill_straight_line(q0, goal, &mut x);
+        x
+    }
+
+    fn fill_straight_line(&self, q0: &JointVector, goal: &JointVector, x: &mut [f64]) {
         let dt = self.params.dt;
         let lim = self.model.limits();
-        let warm = self.has_plan && (self.current.goal - goal).amax() < 1e-9;
         let mut steps: f64 = 1.0;
         for j in 0..DOF {
             let v = lim.velocity[j] * self.params.velocity_scale * 0.8;
             steps = steps.max((goal[j] - q0[j]).abs() / (v * dt));
         }
-        for s in 0..h {
-            let q = if warm {
-                self.current.sample(t + (s + 1) as f64 * dt).0
-            } else {
-                let f = ((s + 1) as f64 / steps.ceil()).min(1.0);
-                q0 + (goal - q0) * f
-            };
-            let q = lim.clamp(&q);
-            self.x_ref[s * DOF..(s + 1) * DOF].copy_from_slice(q.as_slice());
+        for s in 0..self.params.horizon {
+            let f = ((s + 1) as f64 / steps.ceil()).min(1.0);
+            let q = lim.clamp(&(q0 + (goal - q0) * f));
+            x[s * DOF..(s + 1) * DOF].copy_from_slice(q.as_slice());
         }
+    }
+
+    /// The starting iterate: the previous plan re-timed to `t` when it went to the same goal,
+    /// else the straight line.
+    fn initial_reference(&mut self, t: f64, q0: &JointVector, goal: &JointVector) {
+        let warm = self.has_plan && (self.current.goal - goal).amax() < 1e-9;
+        let mut x = std::mem::take(&mut self.x_ref);
+        if warm {
+            let lim = self.model.limits();
+            for s in 0..self.params.horizon {
+                let q = lim.clamp(&self.current.sample(t + (s + 1) as f64 * self.params.dt).0);
+                x[s * DOF..(s + 1) * DOF].copy_from_slice(q.as_slice());
+            }
+        } else {
+            self.fill_straight_line(q0, goal, &mut x);
+        }
+        self.x_ref = x;
     }
 
     /// Linearises the distance constraints around `x_ref` (writes `a_nz` and `b`) and returns

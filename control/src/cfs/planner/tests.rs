@@ -168,6 +168,7 @@ fn non_convergence_keeps_a_feasible_plan_and_flags_it() {
     let cell = Workcell::experiment(&m).unwrap();
     let params = CfsParams {
         max_iterations: 1,
+        horizon: 20,
         ..CfsParams::default()
     };
     let mut planner = CfsPlanner::new(&m, &cell.obstacles, params.clone()).unwrap();
@@ -183,7 +184,11 @@ fn non_convergence_keeps_a_feasible_plan_and_flags_it() {
         assert!(out.plan.min_human_distance >= params.human_clearance - 1e-3);
     }
     // With a converged plan in force, an impossible goal (the human sits on it) keeps it.
-    let mut planner = CfsPlanner::new(&m, &cell.obstacles, CfsParams::default()).unwrap();
+    let short = CfsParams {
+        horizon: 20,
+        ..CfsParams::default()
+    };
+    let mut planner = CfsPlanner::new(&m, &cell.obstacles, short).unwrap();
     let first = planner.plan(0.0, &q0, &JointVector::zeros(), &goal, &[]);
     assert!(first.converged());
     let at_goal = HumanState::wrist_at(cell.task.disk.flange_position);

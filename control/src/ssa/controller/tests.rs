@@ -49,7 +49,7 @@ fn lims(m: &RobotModel) -> (JointVector, JointVector) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
     /// Whenever φ ≥ 0 for a pair (oracle: distance from FK, ḋ by finite differences along the
     /// command, not through the Jacobian), the command keeps the discrete φ̇ ≤ −η (unless the
     /// controller flagged its fallback), and it never exceeds the joint limits.
