@@ -55,6 +55,9 @@ struct Candidate {
     phi: f64,
     row: Row,
     rhs: f64,
+    /// In the projection: always when φ ≥ 0; a φ < 0 row only when the command would otherwise
+    /// leave the safe set.
+    used: bool,
 }
 
 /// The SSA safety controller. Build once with [`SafetyController::new`]; call
@@ -91,6 +94,7 @@ impl SafetyController {
                 phi: 0.0,
                 row: Row::zeros(),
                 rhs: 0.0,
+                used: false,
             }; MAX_CANDIDATES],
             qp: ProjectionQp::new(params.q_weight, MAX_SAFETY_ROWS),
             params,
@@ -209,64 +213,59 @@ impl SafetyController {
                         // φ(t+dt) ≤ 0 ⇔ −gain·ḋ(u) ≤ d·|d| − d_min²
                         d * d.abs() - p.d_min * p.d_min - gain * n.dot(&v_h)
                     };
-                    if phi < 0.0 && (row * u_ref)[0] <= rhs {
-                        continue; // stays in the safe set with u_ref: no row needed
-                    }
                     if worst.is_none_or(|(wp, _)| phi > wp) {
                         worst = Some((phi, row));
                     }
                     if n_cand < MAX_CANDIDATES {
-                        self.candidates[n_cand] = Candidate { phi, row, rhs };
+                        let used = phi >= 0.0 || violates(&row, rhs, u_ref);
+                        self.candidates[n_cand] = Candidate {
+                            phi,
+                            row,
+                            rhs,
+                            used,
+                        };
                         n_cand += 1;
                     }
                 }
             }
         }
-        let cands = &mut self.candidates[..n_cand];
-        if cands.len() > MAX_SAFETY_ROWS {
-            cands.sort_unstable_by(|a, b| b.phi.total_cmp(&a.phi));
-        }
-        let k = cands.len().min(MAX_SAFETY_ROWS);
-        let mut row_buf = [(Row::zeros(), 0.0); MAX_SAFETY_ROWS];
-        for (slot, c) in row_buf.iter_mut().zip(cands.iter()) {
-            *slot = (c.row, c.rhs);
-        }
-        out.active = k;
-        let rows = &row_buf[..k];
-        let in_box =
-            |u: &JointVector| (0..DOF).all(|j| u[j] >= lo[j] - 1e-12 && u[j] <= hi[j] + 1e-12);
-        let satisfies = |u: &JointVector| {
-            in_box(u)
-                && rows
-                    .iter()
-                    .all(|(l, s)| (l * u)[0] <= s + 1e-7 * (1.0 + s.abs()))
-        };
-
-        let clamp = |u: JointVector| JointVector::from_fn(|j, _| u[j].clamp(lo[j], hi[j]));
-        let diagonal_q = self.diagonal_q;
-        let u = if satisfies(u_ref) {
-            Some(*u_ref)
-        } else if k == 0 && diagonal_q {
-            // With a diagonal Q and no safety row the projection is the box clamp.
-            Some(clamp(*u_ref))
-        } else if k == 1 {
-            let cf = closed_form(u_ref, &rows[0].0, rows[0].1, &self.q_inv);
-            if in_box(&cf) {
-                Some(cf)
-            } else {
-                self.qp
-                    .solve(u_ref, &lo, &hi, rows)
-                    .map(clamp)
-                    .filter(&satisfies)
+        // Round 1: the required rows and the safe-set rows u_ref would break. Round 2: if the
+        // command then breaks another safe-set row, add it and solve again (if that is
+        // infeasible, round 1's command stands: it meets every required row).
+        let mut u = None;
+        for round in 0..2 {
+            let cands = &mut self.candidates[..n_cand];
+            let n_used = cands.iter().filter(|c| c.used).count();
+            if n_used > MAX_SAFETY_ROWS {
+                cands.sort_unstable_by(|a, b| {
+                    (b.used, b.phi)
+                        .partial_cmp(&(a.used, a.phi))
+                        .unwrap_or(std::cmp::Ordering::Equal)
+                });
             }
-        } else {
-            // The interior-point solution may sit a hair outside a bound: clamping it makes the
-            // limits exact, and the rows are re-checked on the clamped command.
-            self.qp
-                .solve(u_ref, &lo, &hi, rows)
-                .map(clamp)
-                .filter(&satisfies)
-        };
+            let mut row_buf = [(Row::zeros(), 0.0); MAX_SAFETY_ROWS];
+            let mut k = 0;
+            for c in cands.iter().filter(|c| c.used).take(MAX_SAFETY_ROWS) {
+                row_buf[k] = (c.row, c.rhs);
+                k += 1;
+            }
+            let solved = self.solve_rows(&row_buf[..k], u_ref, &lo, &hi);
+            if round == 0 || solved.is_some() {
+                out.active = k;
+                u = solved;
+            }
+            let Some(cmd) = u else { break };
+            let mut added = false;
+            for c in self.candidates[..n_cand].iter_mut().filter(|c| !c.used) {
+                if violates(&c.row, c.rhs, &cmd) {
+                    c.used = true;
+                    added = true;
+                }
+            }
+            if !added {
+                break;
+            }
+        }
         out.u = match u {
             Some(u) => u,
             None => {
@@ -277,6 +276,40 @@ impl SafetyController {
         out.intervened = (out.u - u_ref).amax() > 1e-9;
         self.u_prev = out.u;
         out
+    }
+
+    /// The projection onto `rows` and the bounds; `None` when no command meets them.
+    fn solve_rows(
+        &mut self,
+        rows: &[(Row, f64)],
+        u_ref: &JointVector,
+        lo: &JointVector,
+        hi: &JointVector,
+    ) -> Option<JointVector> {
+        let in_box =
+            |u: &JointVector| (0..DOF).all(|j| u[j] >= lo[j] - 1e-12 && u[j] <= hi[j] + 1e-12);
+        let satisfies =
+            |u: &JointVector| in_box(u) && rows.iter().all(|(l, s)| !violates(l, *s, u));
+        let clamp = |u: JointVector| JointVector::from_fn(|j, _| u[j].clamp(lo[j], hi[j]));
+        if satisfies(u_ref) {
+            Some(*u_ref)
+        } else if rows.is_empty() && self.diagonal_q {
+            // With a diagonal Q and no safety row the projection is the box clamp.
+            Some(clamp(*u_ref))
+        } else {
+            if rows.len() == 1 {
+                let cf = closed_form(u_ref, &rows[0].0, rows[0].1, &self.q_inv);
+                if in_box(&cf) {
+                    return Some(cf);
+                }
+            }
+            // The interior-point solution may sit a hair outside a bound: clamping it makes the
+            // limits exact, and the rows are re-checked on the clamped command.
+            self.qp
+                .solve(u_ref, lo, hi, rows)
+                .map(clamp)
+                .filter(&satisfies)
+        }
     }
 
     /// Fallback: move along the distance gradient of the most critical pair (the direction
@@ -299,6 +332,11 @@ impl SafetyController {
         }
         JointVector::from_fn(|j, _| u[j].clamp(lo[j], hi[j]))
     }
+}
+
+/// Whether `u` breaks the row `L u ≤ S` (with a relative tolerance for the solver's accuracy).
+fn violates(l: &Row, s: f64, u: &JointVector) -> bool {
+    (l * u)[0] > s + 1e-7 * (1.0 + s.abs())
 }
 
 /// The single-constraint projection in closed form (notes §2.4):
