@@ -183,7 +183,8 @@ fn bench_ssa(c: &mut Criterion) {
     let n = 20_000;
     let mut times = Vec::with_capacity(n);
     let mut base = Vec::with_capacity(n);
-    let (mut active, mut intervened, mut fallback) = (0usize, 0usize, 0usize);
+    let (mut active, mut intervened, mut fallback, mut qp_cycles, mut qp_iters) =
+        (0usize, 0usize, 0usize, 0usize, 0u64);
     for i in 0..2_000 {
         let (q, u, hs) = sc.inputs(i);
         black_box(sc.ssa.project(&q, &u, &hs, 0.008));
@@ -198,6 +199,8 @@ fn bench_ssa(c: &mut Criterion) {
         active += usize::from(out.active > 0);
         intervened += usize::from(out.intervened);
         fallback += usize::from(out.fallback);
+        qp_cycles += usize::from(out.qp_iterations > 0);
+        qp_iters += u64::from(out.qp_iterations);
     }
     let allocs = ALLOCS.load(Ordering::Relaxed) - allocs_before;
     for i in 0..n {
@@ -212,7 +215,8 @@ fn bench_ssa(c: &mut Criterion) {
     println!(
         "SSA_CYCLE n={n} median_us={:.2} p99_us={:.2} max_us={:.2} baseline_median_us={:.2} \
          baseline_p99_us={:.2} ratio_median={:.1} cycles_with_rows={:.1}% intervened={:.1}% \
-         fallback={:.1}% allocations_per_cycle={:.2}",
+         fallback={:.1}% clarabel_cycles={:.1}% clarabel_iterations_per_call={:.1} \
+         allocations_per_cycle={:.2}",
         med.as_secs_f64() * 1e6,
         p99.as_secs_f64() * 1e6,
         times[n - 1].as_secs_f64() * 1e6,
@@ -222,6 +226,8 @@ fn bench_ssa(c: &mut Criterion) {
         100.0 * active as f64 / n as f64,
         100.0 * intervened as f64 / n as f64,
         100.0 * fallback as f64 / n as f64,
+        100.0 * qp_cycles as f64 / n as f64,
+        qp_iters as f64 / qp_cycles.max(1) as f64,
         allocs as f64 / n as f64,
     );
 }
@@ -300,6 +306,34 @@ fn bench_cfs(c: &mut Criterion) {
             .collect();
         times.sort_by(f64::total_cmp);
         let median = times[times.len() / 2];
+        // Warm replans, as in the running cell: 0.2 s later along the plan in force, the human
+        // 5 cm further, the previous plan as the first iterate.
+        let moved: Vec<(f64, HumanState)> = case
+            .occupancy
+            .iter()
+            .map(|(t, h)| {
+                let mut h = *h;
+                h.wrist += Vector3::new(0.05, 0.0, 0.0);
+                h.elbow = h.elbow.map(|e| e + Vector3::new(0.05, 0.0, 0.0));
+                (t + 0.2, h)
+            })
+            .collect();
+        let mut warm: Vec<(f64, usize)> = (0..15)
+            .map(|_| {
+                planner.reset();
+                let first = planner.plan(0.0, &case.q0, &qd0, &case.goal, &case.occupancy);
+                let (q, qd) = first.plan.sample(0.2);
+                let t0 = Instant::now();
+                let o = black_box(planner.plan(0.2, &q, &qd, &case.goal, &moved));
+                (t0.elapsed().as_secs_f64(), o.iterations)
+            })
+            .collect();
+        warm.sort_by(|a, b| a.0.total_cmp(&b.0));
+        println!(
+            "CFS_REPLAN_WARM h={h} median_ms={:.2} iterations={}",
+            warm[warm.len() / 2].0 * 1e3,
+            warm[warm.len() / 2].1
+        );
         let x: Vec<f64> = out.plan.points()[1..]
             .iter()
             .flat_map(|q| q.iter().copied().collect::<Vec<_>>())

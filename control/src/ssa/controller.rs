@@ -44,6 +44,9 @@ pub struct SsaOutput {
     pub intervened: bool,
     /// No command satisfied every row: the retreat (or stop) fallback was sent.
     pub fallback: bool,
+    /// clarabel interior-point iterations spent this cycle (0 when the command came from a
+    /// closed form: no intervention, one row, or two rows).
+    pub qp_iterations: u32,
     /// The closest pair behind `min_distance`.
     pub closest: Option<ClosestPair>,
     /// Per chain link, its closest pair to the current human.
@@ -73,6 +76,7 @@ pub struct SafetyController {
     u_prev: JointVector,
     candidates: [Candidate; MAX_CANDIDATES],
     qp: ProjectionQp,
+    qp_iterations: u32,
 }
 
 impl SafetyController {
@@ -97,6 +101,7 @@ impl SafetyController {
                 used: false,
             }; MAX_CANDIDATES],
             qp: ProjectionQp::new(params.q_weight, MAX_SAFETY_ROWS),
+            qp_iterations: 0,
             params,
         })
     }
@@ -163,9 +168,11 @@ impl SafetyController {
             active: 0,
             intervened: false,
             fallback: false,
+            qp_iterations: 0,
             closest: None,
             link_closest: [None; DOF + 1],
         };
+        self.qp_iterations = 0;
         let mut n_cand = 0;
         let mut worst: Option<(f64, Row)> = None;
         for (hi_idx, h) in humans.iter().enumerate() {
@@ -274,6 +281,7 @@ impl SafetyController {
             }
         };
         out.intervened = (out.u - u_ref).amax() > 1e-9;
+        out.qp_iterations = self.qp_iterations;
         self.u_prev = out.u;
         out
     }
@@ -297,18 +305,49 @@ impl SafetyController {
             // With a diagonal Q and no safety row the projection is the box clamp.
             Some(clamp(*u_ref))
         } else {
-            if rows.len() == 1 {
-                let cf = closed_form(u_ref, &rows[0].0, rows[0].1, &self.q_inv);
-                if in_box(&cf) {
-                    return Some(cf);
+            // Exact shortcuts before the general QP: the projection onto one row, or onto two
+            // rows held with non-negative multipliers, optimises a relaxation of the QP; if it
+            // also meets every row and the bounds, it is the QP's optimum.
+            let mut w = [JointVector::zeros(); MAX_SAFETY_ROWS];
+            for (wi, (l, _)) in w.iter_mut().zip(rows) {
+                *wi = self.q_inv * l.transpose();
+            }
+            let excess = |i: usize| (rows[i].0 * u_ref)[0] - rows[i].1;
+            for (i, (l, s)) in rows.iter().enumerate() {
+                if excess(i) > 0.0 {
+                    let cand = closed_form(u_ref, l, *s, &self.q_inv);
+                    if satisfies(&cand) {
+                        return Some(cand);
+                    }
+                }
+            }
+            for i in 0..rows.len() {
+                for j in i + 1..rows.len() {
+                    let (a, b, d) = (
+                        (rows[i].0 * w[i])[0],
+                        (rows[i].0 * w[j])[0],
+                        (rows[j].0 * w[j])[0],
+                    );
+                    let det = a * d - b * b;
+                    if det <= 1e-12 * (a * d).max(1e-300) {
+                        continue;
+                    }
+                    let (ei, ej) = (excess(i), excess(j));
+                    let li = (d * ei - b * ej) / det;
+                    let lj = (a * ej - b * ei) / det;
+                    if li >= 0.0 && lj >= 0.0 {
+                        let cand = u_ref - w[i] * li - w[j] * lj;
+                        if satisfies(&cand) {
+                            return Some(cand);
+                        }
+                    }
                 }
             }
             // The interior-point solution may sit a hair outside a bound: clamping it makes the
             // limits exact, and the rows are re-checked on the clamped command.
-            self.qp
-                .solve(u_ref, lo, hi, rows)
-                .map(clamp)
-                .filter(&satisfies)
+            let solution = self.qp.solve(u_ref, lo, hi, rows);
+            self.qp_iterations += self.qp.last_iterations();
+            solution.map(clamp).filter(&satisfies)
         }
     }
 

@@ -70,6 +70,7 @@ pub(crate) struct ProjectionQp {
     q_buf: Vec<f64>,
     a_buf: Vec<f64>,
     b_buf: Vec<f64>,
+    last_iterations: u32,
 }
 
 impl std::fmt::Debug for ProjectionQp {
@@ -100,7 +101,13 @@ impl ProjectionQp {
             q_buf: vec![0.0; DOF],
             a_buf: Vec::with_capacity(DOF * (2 + max_rows)),
             b_buf: Vec::with_capacity(2 * DOF + max_rows),
+            last_iterations: 0,
         }
+    }
+
+    /// Interior-point iterations of the last solve.
+    pub(crate) fn last_iterations(&self) -> u32 {
+        self.last_iterations
     }
 
     /// Largest number of safety rows a solve accepts.
@@ -138,9 +145,11 @@ impl ProjectionQp {
             .and_then(|_| solver.update_A(&self.a_buf))
             .and_then(|_| solver.update_b(&self.b_buf));
         if updated.is_err() {
+            self.last_iterations = 0;
             return None;
         }
         solver.solve();
+        self.last_iterations = solver.solution.iterations;
         match solver.solution.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {
                 Some(JointVector::from_row_slice(&solver.solution.x))

@@ -251,3 +251,30 @@ fn invalid_parameters_give_their_errors() {
     ));
     assert!(bad(&|p| p.d_min = -0.1).to_string().contains("d_min"));
 }
+
+proptest! {
+    /// The closed-form shortcuts (one row, two rows) and the QP give the same projection.
+    #[test]
+    fn shortcuts_equal_the_qp(
+        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..5),
+        ss in proptest::collection::vec(-0.5f64..0.5, 4),
+        u_ref in proptest::array::uniform6(-1.0f64..1.0),
+        seed in proptest::array::uniform6(-1.0f64..1.0),
+    ) {
+        let m = model();
+        let q = spd(seed);
+        let params = SsaParams { q_weight: q, ..SsaParams::default() };
+        let mut ssa = SafetyController::new(&m, params).unwrap();
+        let rows: Vec<(Row, f64)> = ls.iter().zip(&ss).map(|(l, s)| (Row::from_row_slice(l), *s)).collect();
+        let u_ref = JointVector::from_row_slice(&u_ref);
+        let big = JointVector::repeat(1e3);
+        let mut qp = ProjectionQp::new(q, 4);
+        let want = qp.solve(&u_ref, &(-big), &big, &rows);
+        let got = ssa.solve_rows(&rows, &u_ref, &(-big), &big);
+        match (want, got) {
+            (Some(w), Some(g)) => prop_assert!((w - g).amax() < 1e-4, "qp {w:?} vs {g:?}"),
+            (None, None) => {}
+            (w, g) => prop_assert!(false, "qp {w:?} vs shortcut/qp {g:?}"),
+        }
+    }
+}
