@@ -127,10 +127,10 @@ impl CfsPlanner {
             .input_sparse_dropzeros(false)
             .equilibrate_enable(false)
             .max_iter(100)
-            .tol_gap_abs(1e-6)
-            .tol_gap_rel(1e-6)
+            .tol_gap_abs(1e-5)
+            .tol_gap_rel(1e-5)
             .tol_feas(1e-6)
-            .tol_ktratio(1e-5)
+            .tol_ktratio(1e-4)
             .build()
             .map_err(|e| CfsParamError::Solver(e.to_string()))?;
         let solver = DefaultSolver::new(

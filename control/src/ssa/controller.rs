@@ -1,11 +1,14 @@
 //! The per-cycle safety controller.
 
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use super::qp::{ProjectionQp, Row};
 use super::{HumanState, MAX_HUMAN_STATES, MAX_SAFETY_ROWS, SsaParamError, SsaParams};
 use crate::geometry::capsule_capsule;
 use crate::robot::{DOF, JointVector, LinkPoses, MAX_CAPSULES, RobotModel};
+
+/// Up to this many rows, three-row active sets are tried before clarabel (at most 220).
+const MAX_TRIPLE_ROWS: usize = 12;
 
 /// Candidate pairs per cycle: every human state × part × robot capsule.
 const MAX_CANDIDATES: usize = MAX_HUMAN_STATES * 2 * MAX_CAPSULES;
@@ -305,8 +308,8 @@ impl SafetyController {
             // With a diagonal Q and no safety row the projection is the box clamp.
             Some(clamp(*u_ref))
         } else {
-            // Exact shortcuts before the general QP: the projection onto one row, or onto two
-            // rows held with non-negative multipliers, optimises a relaxation of the QP; if it
+            // Exact shortcuts before the general QP: the projection onto one row, or onto two or
+            // three rows held with non-negative multipliers, optimises a relaxation of the QP; if it
             // also meets every row and the bounds, it is the QP's optimum.
             let mut w = [JointVector::zeros(); MAX_SAFETY_ROWS];
             for (wi, (l, _)) in w.iter_mut().zip(rows) {
@@ -339,6 +342,27 @@ impl SafetyController {
                         let cand = u_ref - w[i] * li - w[j] * lj;
                         if satisfies(&cand) {
                             return Some(cand);
+                        }
+                    }
+                }
+            }
+            if rows.len() <= MAX_TRIPLE_ROWS {
+                for i in 0..rows.len() {
+                    for j in i + 1..rows.len() {
+                        for k in j + 1..rows.len() {
+                            let idx = [i, j, k];
+                            let g = Matrix3::from_fn(|r, c| (rows[idx[r]].0 * w[idx[c]])[0]);
+                            let e = Vector3::new(excess(i), excess(j), excess(k));
+                            let Some(lambda) = g.cholesky().map(|ch| ch.solve(&e)) else {
+                                continue;
+                            };
+                            if lambda.iter().all(|l| *l >= 0.0) {
+                                let cand =
+                                    u_ref - w[i] * lambda[0] - w[j] * lambda[1] - w[k] * lambda[2];
+                                if satisfies(&cand) {
+                                    return Some(cand);
+                                }
+                            }
                         }
                     }
                 }

@@ -253,11 +253,11 @@ fn invalid_parameters_give_their_errors() {
 }
 
 proptest! {
-    /// The closed-form shortcuts (one row, two rows) and the QP give the same projection.
+    /// The closed-form shortcuts (one, two, three rows) and the QP give the same projection.
     #[test]
     fn shortcuts_equal_the_qp(
-        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..5),
-        ss in proptest::collection::vec(-0.5f64..0.5, 4),
+        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..6),
+        ss in proptest::collection::vec(-0.5f64..0.5, 5),
         u_ref in proptest::array::uniform6(-1.0f64..1.0),
         seed in proptest::array::uniform6(-1.0f64..1.0),
     ) {
@@ -268,7 +268,7 @@ proptest! {
         let rows: Vec<(Row, f64)> = ls.iter().zip(&ss).map(|(l, s)| (Row::from_row_slice(l), *s)).collect();
         let u_ref = JointVector::from_row_slice(&u_ref);
         let big = JointVector::repeat(1e3);
-        let mut qp = ProjectionQp::new(q, 4);
+        let mut qp = ProjectionQp::new(q, 5);
         let want = qp.solve(&u_ref, &(-big), &big, &rows);
         let got = ssa.solve_rows(&rows, &u_ref, &(-big), &big);
         match (want, got) {
