@@ -1,4 +1,6 @@
 //! One module per `serocs` subcommand.
 
+pub(crate) mod experiment;
 pub(crate) mod predict_eval;
+pub(crate) mod sim_controller;
 pub(crate) mod train;
