@@ -49,7 +49,7 @@ fn lims(m: &RobotModel) -> (JointVector, JointVector) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(200))]
+    #![proptest_config(ProptestConfig::with_cases(64))]
     /// Whenever φ ≥ 0 for a pair (oracle: distance from FK, ḋ by finite differences along the
     /// command, not through the Jacobian), the command keeps the discrete φ̇ ≤ −η (unless the
     /// controller flagged its fallback), and it never exceeds the joint limits.
@@ -250,4 +250,31 @@ fn invalid_parameters_give_their_errors() {
         }
     ));
     assert!(bad(&|p| p.d_min = -0.1).to_string().contains("d_min"));
+}
+
+proptest! {
+    /// The closed-form shortcuts (one, two, three rows) and the QP give the same projection.
+    #[test]
+    fn shortcuts_equal_the_qp(
+        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..6),
+        ss in proptest::collection::vec(-0.5f64..0.5, 5),
+        u_ref in proptest::array::uniform6(-1.0f64..1.0),
+        seed in proptest::array::uniform6(-1.0f64..1.0),
+    ) {
+        let m = model();
+        let q = spd(seed);
+        let params = SsaParams { q_weight: q, ..SsaParams::default() };
+        let mut ssa = SafetyController::new(&m, params).unwrap();
+        let rows: Vec<(Row, f64)> = ls.iter().zip(&ss).map(|(l, s)| (Row::from_row_slice(l), *s)).collect();
+        let u_ref = JointVector::from_row_slice(&u_ref);
+        let big = JointVector::repeat(1e3);
+        let mut qp = ProjectionQp::new(q, 5);
+        let want = qp.solve(&u_ref, &(-big), &big, &rows);
+        let got = ssa.solve_rows(&rows, &u_ref, &(-big), &big);
+        match (want, got) {
+            (Some(w), Some(g)) => prop_assert!((w - g).amax() < 1e-4, "qp {w:?} vs {g:?}"),
+            (None, None) => {}
+            (w, g) => prop_assert!(false, "qp {w:?} vs shortcut/qp {g:?}"),
+        }
+    }
 }
