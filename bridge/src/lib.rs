@@ -7,5 +7,8 @@
 //! Protocols are written sans-IO (types → codec → state machine taking `now`) with a thin
 //! transport over std sockets and threads on top.
 
+pub mod config;
 pub mod queue;
+pub mod record;
 pub mod report;
+pub mod shutdown;
