@@ -206,7 +206,7 @@ pub enum ReplayError<E: std::error::Error + 'static> {
         /// The cause.
         source: std::io::Error,
     },
-    /// The file is not MCAP at all, or is damaged before its first message.
+    /// The file does not start with the MCAP magic.
     #[error("{path} is not a readable MCAP file: {source}")]
     NotMcap {
         /// The path.
@@ -242,10 +242,18 @@ where
     if options.speed.is_nan() || options.speed <= 0.0 {
         return Err(ReplayError::BadSpeed(options.speed));
     }
-    let file = File::open(path).map_err(|source| ReplayError::Open {
+    let open_error = |source| ReplayError::Open {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let mut file = File::open(path).map_err(open_error)?;
+    let (starts, finished) = magic_at_ends(&mut file).map_err(open_error)?;
+    if !starts {
+        return Err(ReplayError::NotMcap {
+            path: path.to_path_buf(),
+            source: mcap::McapError::BadMagic,
+        });
+    }
     let reader_options = LinearReaderOptions::default()
         .with_skip_end_magic(true)
         .with_prevalidate_chunk_crcs(true)
@@ -260,12 +268,7 @@ where
         let message = match next {
             Ok(m) => m,
             Err(source) => {
-                if report.messages == 0 && report.skipped == 0 {
-                    return Err(ReplayError::NotMcap {
-                        path: path.to_path_buf(),
-                        source,
-                    });
-                }
+                // The header magic was there: whatever fails later is a cut or damaged tail.
                 report.truncated = Some(source.to_string());
                 break;
             }
@@ -306,7 +309,29 @@ where
             Some((a, b)) => (a.min(message.log_time), b.max(message.log_time)),
         });
     }
+    if !finished && report.truncated.is_none() && !report.stopped {
+        // Cut exactly at a record boundary: nothing fails to parse, but no footer either.
+        report.truncated = Some("no MCAP footer: the recording was not finished".into());
+    }
     Ok(report)
+}
+
+/// Whether the file starts with the MCAP magic (it is MCAP) and ends with it (a finished
+/// recording); rewinds to the start.
+fn magic_at_ends(file: &mut File) -> std::io::Result<(bool, bool)> {
+    use std::io::{Read, Seek, SeekFrom};
+    let len = file.seek(SeekFrom::End(0))?;
+    let n = mcap::MAGIC.len() as u64;
+    let mut magic = [0u8; 8];
+    let read_at = |file: &mut File, pos: SeekFrom, buf: &mut [u8; 8]| -> std::io::Result<bool> {
+        file.seek(pos)?;
+        file.read_exact(buf)?;
+        Ok(buf[..] == *mcap::MAGIC)
+    };
+    let starts = len >= n && read_at(file, SeekFrom::Start(0), &mut magic)?;
+    let ends = len >= 2 * n && read_at(file, SeekFrom::End(-(n as i64)), &mut magic)?;
+    file.seek(SeekFrom::Start(0))?;
+    Ok((starts, ends))
 }
 
 #[cfg(test)]
