@@ -1,1 +1,783 @@
-//! placeholder
+//! The run configuration of `serocs run`: one TOML file, overridable key by key.
+//!
+//! * [`RunConfig::default`] is the documented default of every field; docs/serocs.toml is an
+//!   annotated copy of it (a test checks they are equal).
+//! * [`RunConfig::load`] reads a file. Unknown sections and keys are errors, and every error
+//!   names its key path and file position, e.g.
+//!   `serocs.toml:14:9: ssa.d_min: must be > 0, got -0.1`.
+//! * [`RunConfig::apply_override`] sets one key from a `--set key=value` flag; the value is
+//!   TOML (`0.2`, `true`, `"text"`, `[0, 1]`), and a bare word is taken as a string.
+//! * [`RunConfig::validate`] checks ranges, ports and cross-field rules; run it after the last
+//!   override ([`RunConfig::from_sources`] does all three).
+//!
+//! Paths in the file are used as written (relative to the working directory of `serocs`).
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+mod locate;
+mod validate;
+
+pub use validate::Issue;
+
+/// Where the robot's joint states come from and its commands go.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerMode {
+    /// The built-in simulated controller (serves simple_message on `address`).
+    Sim,
+    /// A real FANUC controller running the ROS-Industrial KAREL servers.
+    Fanuc,
+}
+
+/// Byte order of simple_message on the wire.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Endianness {
+    /// Network order: what the FANUC KAREL servers speak (ROS-Industrial `use_bswap:=true`).
+    Big,
+    /// Little-endian (some non-FANUC simple_message servers).
+    Little,
+}
+
+/// `[controller]`: the robot link.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    /// `sim` or `fanuc`. Default `sim`.
+    pub mode: ControllerMode,
+    /// Controller IP address or host name. Default `127.0.0.1` (the simulator).
+    pub address: String,
+    /// simple_message motion (trajectory relay) port. Default 11000.
+    pub motion_port: u16,
+    /// simple_message state port. Default 11002.
+    pub state_port: u16,
+    /// Wire byte order. Default `big`.
+    pub endianness: Endianness,
+    /// FANUC J2/J3 coupling factor: `J3_fanuc = J3_urdf − factor·J2`. Default 1 (LR Mate
+    /// 200iD/7L).
+    pub j23_coupling: f64,
+    /// Fraction of the planned speed sent to the controller, in (0, 1]. Default 1.
+    pub speed_override: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            mode: ControllerMode::Sim,
+            address: "127.0.0.1".into(),
+            motion_port: 11000,
+            state_port: 11002,
+            endianness: Endianness::Big,
+            j23_coupling: 1.0,
+            speed_override: 1.0,
+        }
+    }
+}
+
+/// Where the human's wrist observations come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HumanSource {
+    /// The built-in simulated human performing `motions`.
+    Sim,
+    /// A ROS topic (`geometry_msgs/PointStamped` on `topic`).
+    Ros,
+    /// An LCM channel (`channel`).
+    Lcm,
+    /// A recorded CSV trajectory replayed at its own timestamps (`csv`).
+    Csv,
+}
+
+/// `[human]`: the human observation source.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HumanConfig {
+    /// `sim`, `ros`, `lcm` or `csv`. Default `sim`.
+    pub source: HumanSource,
+    /// ROS topic of the wrist point (source `ros`). Default `/human/right_wrist`.
+    pub topic: String,
+    /// Frame the observations are expressed in. Default `base_link`.
+    pub frame: String,
+    /// LCM channel of the wrist point (source `lcm`). Default `HUMAN_WRIST`.
+    pub channel: String,
+    /// CSV file to replay (source `csv`). Default empty (required for `csv`).
+    pub csv: PathBuf,
+    /// Action labels (0–3) the simulated human performs in order (source `sim`).
+    /// Default `[0, 1, 2, 3]`.
+    pub motions: Vec<u8>,
+    /// Seed of the simulated human's variability. Default 0.
+    pub seed: u64,
+}
+
+impl Default for HumanConfig {
+    fn default() -> Self {
+        Self {
+            source: HumanSource::Sim,
+            topic: "/human/right_wrist".into(),
+            frame: "base_link".into(),
+            channel: "HUMAN_WRIST".into(),
+            csv: PathBuf::new(),
+            motions: vec![0, 1, 2, 3],
+            seed: 0,
+        }
+    }
+}
+
+/// Which human motion predictor runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictorKind {
+    /// No prediction: the planners see the current wrist position only.
+    None,
+    /// Offline linear regression (needs `model`).
+    Lr,
+    /// Linear regression adapted online by RLS-PAA (starts from `model`, or from zero).
+    LrRls,
+    /// Offline neural network (needs `model`).
+    Nn,
+    /// Neural network whose last layer is adapted online by RLS-PAA (needs `model`).
+    SemiAdaptive,
+}
+
+/// `[predictor]`: human motion prediction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PredictorConfig {
+    /// `none`, `lr`, `lr-rls`, `nn` or `semi-adaptive`. Default `lr-rls`.
+    pub kind: PredictorKind,
+    /// Model file written by `serocs train`. Default empty (none).
+    pub model: PathBuf,
+    /// Past observations fed to the predictor, samples. Default 10.
+    pub past: usize,
+    /// Predicted future steps, samples. Default 10.
+    pub future: usize,
+    /// RLS-PAA forgetting factor λ1, in (0, 1]. Default 0.998.
+    pub lambda1: f64,
+    /// RLS-PAA second forgetting factor λ2, > 0. Default 1.
+    pub lambda2: f64,
+}
+
+impl Default for PredictorConfig {
+    fn default() -> Self {
+        Self {
+            kind: PredictorKind::LrRls,
+            model: PathBuf::new(),
+            past: 10,
+            future: 10,
+            lambda1: 0.998,
+            lambda2: 1.0,
+        }
+    }
+}
+
+/// `[ssa]`: the safe set algorithm (short-term, every control tick).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SsaConfig {
+    /// Minimum distance between robot and human capsules, m, > 0. Default 0.15.
+    pub d_min: f64,
+    /// Gain of the distance rate in the safety index φ = d_min² − d² − k_φ·ḋ, s·m, ≥ 0.
+    /// Default 0.5.
+    pub k_phi: f64,
+    /// Margin: φ must decrease at least at η when positive, m²/s, ≥ 0. Default 0.5.
+    pub eta: f64,
+    /// Per-joint weights of the deviation from the nominal command (6 values, > 0).
+    /// Default all 1.
+    pub q_weights: [f64; 6],
+    /// Radius of the human wrist/hand capsule, m, ≥ 0. Default 0.05.
+    pub wrist_radius: f64,
+    /// Radius of the human forearm capsule, m, ≥ 0. Default 0.06.
+    pub forearm_radius: f64,
+}
+
+impl Default for SsaConfig {
+    fn default() -> Self {
+        Self {
+            d_min: 0.15,
+            k_phi: 0.5,
+            eta: 0.5,
+            q_weights: [1.0; 6],
+            wrist_radius: 0.05,
+            forearm_radius: 0.06,
+        }
+    }
+}
+
+/// `[cfs]`: the convex feasible set planner (long-term, re-planned).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CfsConfig {
+    /// Plan length, points (≤ 64, the telemetry's plan size). Default 30.
+    pub horizon: usize,
+    /// Time between plan points, s, > 0. Default 0.1.
+    pub dt: f64,
+    /// Most convex sub-problems per plan, ≥ 1. Default 10.
+    pub max_iterations: usize,
+    /// Convergence: stop when the plan moves less than this (rad, RMS per point), > 0.
+    /// Default 0.001.
+    pub tolerance: f64,
+    /// Re-plan when the predicted human moved more than this since the last plan, m, > 0.
+    /// Default 0.05.
+    pub replan_distance: f64,
+}
+
+impl Default for CfsConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 30,
+            dt: 0.1,
+            max_iterations: 10,
+            tolerance: 1e-3,
+            replan_distance: 0.05,
+        }
+    }
+}
+
+/// `[rates]`: loop rates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RatesConfig {
+    /// Control loop, Hz, > 0. Default 125.
+    pub control_hz: f64,
+    /// Human tracking, Hz, in (0, control_hz]. Default 20.
+    pub human_hz: f64,
+}
+
+impl Default for RatesConfig {
+    fn default() -> Self {
+        Self {
+            control_hz: 125.0,
+            human_hz: 20.0,
+        }
+    }
+}
+
+/// `[lcm]`: LCM telemetry.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LcmConfig {
+    /// Publish telemetry on LCM. Default true.
+    pub enabled: bool,
+    /// LCM provider URL. Default `udpm://239.255.76.67:7667?ttl=0` (multicast, this host only).
+    pub url: String,
+}
+
+impl Default for LcmConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            url: "udpm://239.255.76.67:7667?ttl=0".into(),
+        }
+    }
+}
+
+/// `[ros]`: the ROS 1 node.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RosConfig {
+    /// Run the ROS 1 node. Default true.
+    pub enabled: bool,
+    /// The ROS master. Default `http://127.0.0.1:11311`.
+    pub master_uri: String,
+    /// Node name. Default `serocs`.
+    pub node_name: String,
+    /// Namespace the node's relative names resolve in. Default `/`.
+    pub namespace: String,
+}
+
+impl Default for RosConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            master_uri: "http://127.0.0.1:11311".into(),
+            node_name: "serocs".into(),
+            namespace: "/".into(),
+        }
+    }
+}
+
+/// `[record]`: MCAP recording (see docs/recording.md).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecordConfig {
+    /// Record the run. Default false.
+    pub enabled: bool,
+    /// Output file (overwritten). Default `serocs.mcap`.
+    pub path: PathBuf,
+    /// Target chunk size, KiB, in [1, 65536]. Default 256.
+    pub chunk_size_kib: u64,
+    /// Close a chunk at least this often, s, > 0 (bounds the loss on a crash). Default 1.
+    pub flush_interval_s: f64,
+    /// Messages buffered in front of the recording thread, ≥ 1. Default 8192.
+    pub queue_capacity: usize,
+}
+
+impl Default for RecordConfig {
+    fn default() -> Self {
+        let o = crate::record::RecorderOptions::default();
+        Self {
+            enabled: false,
+            path: PathBuf::from("serocs.mcap"),
+            chunk_size_kib: o.chunk_size / 1024,
+            flush_interval_s: o.flush_interval.as_secs_f64(),
+            queue_capacity: o.queue_capacity,
+        }
+    }
+}
+
+impl RecordConfig {
+    /// The recorder options these settings mean (validate first).
+    pub fn recorder_options(&self) -> crate::record::RecorderOptions {
+        crate::record::RecorderOptions {
+            chunk_size: self.chunk_size_kib.saturating_mul(1024),
+            flush_interval: std::time::Duration::from_secs_f64(
+                self.flush_interval_s.clamp(1e-3, 3600.0),
+            ),
+            queue_capacity: self.queue_capacity,
+            ..crate::record::RecorderOptions::default()
+        }
+    }
+}
+
+/// `[run]`: the run itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunSection {
+    /// Stop after this long, s, ≥ 0; 0 runs until Ctrl-C. Default 0.
+    pub duration_s: f64,
+    /// Print a one-line status on stderr while running. Default true.
+    pub status_line: bool,
+}
+
+impl Default for RunSection {
+    fn default() -> Self {
+        Self {
+            duration_s: 0.0,
+            status_line: true,
+        }
+    }
+}
+
+/// The whole configuration of `serocs run`. Every section and field is optional in the file.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// `[controller]`.
+    pub controller: ControllerConfig,
+    /// `[human]`.
+    pub human: HumanConfig,
+    /// `[predictor]`.
+    pub predictor: PredictorConfig,
+    /// `[ssa]`.
+    pub ssa: SsaConfig,
+    /// `[cfs]`.
+    pub cfs: CfsConfig,
+    /// `[rates]`.
+    pub rates: RatesConfig,
+    /// `[lcm]`.
+    pub lcm: LcmConfig,
+    /// `[ros]`.
+    pub ros: RosConfig,
+    /// `[record]`.
+    pub record: RecordConfig,
+    /// `[run]`.
+    pub run: RunSection,
+}
+
+/// A configuration problem; the message names the key and, for files, where it is.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// TOML syntax, an unknown key or a value of the wrong type.
+    #[error("{}{}{message}", location_prefix(.origin, .line, .column), key_prefix(.key))]
+    Parse {
+        /// The file (or `--set` for an override).
+        origin: String,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// 1-based column, when known.
+        column: Option<usize>,
+        /// The key path (`ssa.d_min`), when it could be told.
+        key: Option<String>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A `--set` flag that is not `key=value`, or names no field.
+    #[error("--set {flag}: {message}")]
+    BadOverride {
+        /// The flag as given.
+        flag: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// Values that parse but are out of range or inconsistent (one line per problem).
+    #[error("{}", Issues(.0))]
+    Invalid(Vec<Issue>),
+}
+
+struct Issues<'a>(&'a [Issue]);
+
+impl fmt::Display for Issues<'_> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        for (i, issue) in self.0.iter().enumerate() {
+            if i > 0 {
+                writeln!(f)?;
+            }
+            write!(f, "{issue}")?;
+        }
+        Ok(())
+    }
+}
+
+fn location_prefix(origin: &str, line: &Option<usize>, column: &Option<usize>) -> String {
+    match (line, column) {
+        (Some(l), Some(c)) => format!("{origin}:{l}:{c}: "),
+        (Some(l), None) => format!("{origin}:{l}: "),
+        _ => format!("{origin}: "),
+    }
+}
+
+fn key_prefix(key: &Option<String>) -> String {
+    key.as_ref().map(|k| format!("{k}: ")).unwrap_or_default()
+}
+
+impl RunConfig {
+    /// Reads and parses a file, then validates it. Errors name the key and its line.
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let origin = path.display().to_string();
+        let config = Self::parse(&text, &origin)?;
+        config
+            .validate()
+            .map_err(|e| locate::place_issues(e, &text, &origin))?;
+        Ok(config)
+    }
+
+    /// Parses TOML text (`origin` names it in errors) without validating.
+    pub fn parse(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| {
+            let (line, column, key) = match e.span() {
+                Some(span) => {
+                    let (l, c) = locate::line_col(text, span.start);
+                    (Some(l), Some(c), locate::key_at(text, span.start))
+                }
+                None => (None, None, None),
+            };
+            ConfigError::Parse {
+                origin: origin.to_string(),
+                line,
+                column,
+                key,
+                message: e.message().trim().to_string(),
+            }
+        })
+    }
+
+    /// Sets one key (`section.field`) from a `--set` value. The value is parsed as TOML; a
+    /// bare word (`ros`, `/tmp/run.mcap`) is taken as a string. Does not validate: call
+    /// [`validate`](Self::validate) after the last override.
+    pub fn apply_override(&mut self, key: &str, value: &str) -> Result<(), ConfigError> {
+        let bad = |message: String| ConfigError::BadOverride {
+            flag: format!("{key}={value}"),
+            message,
+        };
+        let (section, field) = key
+            .split_once('.')
+            .ok_or_else(|| bad("the key must be `section.field`, e.g. `ssa.d_min`".into()))?;
+        let table = toml::Table::try_from(&*self).map_err(|e| bad(e.to_string()))?;
+        let Some(toml::Value::Table(sect)) = table.get(section) else {
+            return Err(bad(format!(
+                "unknown section `{section}` (sections: {})",
+                SECTIONS.join(", ")
+            )));
+        };
+        if !sect.contains_key(field) {
+            let mut known: Vec<_> = sect.keys().map(String::as_str).collect();
+            known.sort_unstable();
+            return Err(bad(format!(
+                "unknown key `{field}` in [{section}] (keys: {})",
+                known.join(", ")
+            )));
+        }
+        let candidates = override_values(value);
+        // The TOML reading's complaint is the telling one (`70000` for a u16 says "integer
+        // 70000", not "expected u16, got a string").
+        let mut first_error: Option<String> = None;
+        for candidate in candidates {
+            let mut attempt = table.clone();
+            if let Some(toml::Value::Table(sect)) = attempt.get_mut(section) {
+                sect.insert(field.to_string(), candidate);
+            }
+            match RunConfig::deserialize(toml::Value::Table(attempt)) {
+                Ok(updated) => {
+                    *self = updated;
+                    return Ok(());
+                }
+                Err(e) => {
+                    first_error.get_or_insert_with(|| e.message().trim().to_string());
+                }
+            }
+        }
+        Err(ConfigError::Parse {
+            origin: "--set".into(),
+            line: None,
+            column: None,
+            key: Some(key.to_string()),
+            message: first_error.unwrap_or_default(),
+        })
+    }
+
+    /// Applies `key=value` flags in order.
+    pub fn apply_overrides<S: AsRef<str>>(&mut self, flags: &[S]) -> Result<(), ConfigError> {
+        for flag in flags {
+            let flag = flag.as_ref();
+            let (k, v) = flag
+                .split_once('=')
+                .ok_or_else(|| ConfigError::BadOverride {
+                    flag: flag.to_string(),
+                    message: "expected key=value".into(),
+                })?;
+            self.apply_override(k.trim(), v.trim())?;
+        }
+        Ok(())
+    }
+
+    /// The file (or the defaults when `path` is `None`), then the `--set` flags, then
+    /// validation: what `serocs run --config FILE --set k=v…` uses.
+    pub fn from_sources<S: AsRef<str>>(
+        path: Option<&Path>,
+        flags: &[S],
+    ) -> Result<Self, ConfigError> {
+        let (mut config, text) = match path {
+            Some(p) => {
+                let text = std::fs::read_to_string(p).map_err(|source| ConfigError::Io {
+                    path: p.to_path_buf(),
+                    source,
+                })?;
+                (
+                    Self::parse(&text, &p.display().to_string())?,
+                    Some((text, p.display().to_string())),
+                )
+            }
+            None => (Self::default(), None),
+        };
+        config.apply_overrides(flags)?;
+        config.validate().map_err(|e| match &text {
+            Some((t, origin)) => locate::place_issues(e, t, origin),
+            None => e,
+        })?;
+        Ok(config)
+    }
+
+    /// Checks every range and cross-field rule; reports all problems at once, each naming its
+    /// key (`ssa.d_min: must be > 0, got -0.1`).
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let issues = validate::issues(self);
+        if issues.is_empty() {
+            Ok(())
+        } else {
+            Err(ConfigError::Invalid(issues))
+        }
+    }
+}
+
+/// The section names, in file order.
+pub const SECTIONS: [&str; 10] = [
+    "controller",
+    "human",
+    "predictor",
+    "ssa",
+    "cfs",
+    "rates",
+    "lcm",
+    "ros",
+    "record",
+    "run",
+];
+
+/// The TOML readings of a `--set` value to try, in order: as TOML, then as a plain string.
+fn override_values(value: &str) -> Vec<toml::Value> {
+    let mut out = Vec::with_capacity(2);
+    if let Ok(mut t) = toml::from_str::<toml::Table>(&format!("v = {value}"))
+        && let Some(v) = t.remove("v")
+    {
+        out.push(v);
+    }
+    out.push(toml::Value::String(value.to_string()));
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_empty_file_is_the_default() {
+        assert_eq!(
+            RunConfig::parse("", "x.toml").unwrap(),
+            RunConfig::default()
+        );
+        RunConfig::default().validate().unwrap();
+    }
+
+    #[test]
+    fn unknown_key_is_named_with_its_line() {
+        let text = "[ssa]\nd_min = 0.2\nd_mni = 0.3\n";
+        let e = RunConfig::parse(text, "serocs.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("serocs.toml:3:1: ssa.d_mni: unknown field `d_mni`"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_section_is_named() {
+        let e = RunConfig::parse("[planner]\nx = 1\n", "f.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("f.toml:1:"), "{e}");
+        assert!(e.contains("planner"), "{e}");
+    }
+
+    #[test]
+    fn wrong_type_is_named_with_its_line() {
+        let text = "# c\n[rates]\ncontrol_hz = \"fast\"\n";
+        let e = RunConfig::parse(text, "f.toml").unwrap_err().to_string();
+        assert!(
+            e.starts_with("f.toml:3:14: rates.control_hz: invalid type"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn unknown_enum_name_is_named() {
+        let text = "[predictor]\nkind = \"lstm\"\n";
+        let e = RunConfig::parse(text, "f.toml").unwrap_err().to_string();
+        assert!(e.contains("predictor.kind: unknown variant `lstm`"), "{e}");
+    }
+
+    #[test]
+    fn syntax_error_has_a_line() {
+        let e = RunConfig::parse("[ssa]\nd_min = = 1\n", "f.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("f.toml:2:"), "{e}");
+    }
+
+    #[test]
+    fn invalid_values_are_named_with_their_line_on_load() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("serocs.toml");
+        std::fs::write(&p, "[rates]\nhuman_hz = 20.0\n\n[ssa]\n  d_min = -0.1\n").unwrap();
+        let e = RunConfig::load(&p).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            format!("{}:5: ssa.d_min: must be > 0, got -0.1", p.display())
+        );
+    }
+
+    #[test]
+    fn overrides_parse_toml_or_bare_strings() {
+        let mut c = RunConfig::default();
+        c.apply_override("ssa.d_min", "0.2").unwrap();
+        c.apply_override("cfs.horizon", "40").unwrap();
+        c.apply_override("human.source", "ros").unwrap();
+        c.apply_override("human.topic", "/vision/wrist").unwrap();
+        c.apply_override("record.path", "/tmp/run 1.mcap").unwrap();
+        c.apply_override("record.enabled", "true").unwrap();
+        c.apply_override("human.motions", "[3, 2]").unwrap();
+        c.apply_override("rates.control_hz", "250").unwrap(); // integer for a float
+        c.apply_override("controller.address", "\"10.0.0.5\"")
+            .unwrap();
+        assert_eq!(c.ssa.d_min, 0.2);
+        assert_eq!(c.cfs.horizon, 40);
+        assert_eq!(c.human.source, HumanSource::Ros);
+        assert_eq!(c.human.topic, "/vision/wrist");
+        assert_eq!(c.record.path, PathBuf::from("/tmp/run 1.mcap"));
+        assert!(c.record.enabled);
+        assert_eq!(c.human.motions, vec![3, 2]);
+        assert_eq!(c.rates.control_hz, 250.0);
+        assert_eq!(c.controller.address, "10.0.0.5");
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn bad_overrides_name_the_key() {
+        let mut c = RunConfig::default();
+        let e = c.apply_override("ssa.dmin", "0.2").unwrap_err().to_string();
+        assert!(
+            e.starts_with("--set ssa.dmin=0.2: unknown key `dmin` in [ssa]"),
+            "{e}"
+        );
+        let e = c.apply_override("sa.d_min", "0.2").unwrap_err().to_string();
+        assert!(e.contains("unknown section `sa`"), "{e}");
+        let e = c.apply_override("d_min", "0.2").unwrap_err().to_string();
+        assert!(e.contains("section.field"), "{e}");
+        let e = c
+            .apply_override("ssa.d_min", "near")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("--set: ssa.d_min: invalid type"), "{e}");
+        let e = c
+            .apply_override("controller.motion_port", "70000")
+            .unwrap_err();
+        assert!(e.to_string().contains("controller.motion_port"), "{e}");
+        let e = c.apply_overrides(&["ssa.d_min"]).unwrap_err().to_string();
+        assert!(e.contains("expected key=value"), "{e}");
+        assert_eq!(c, RunConfig::default(), "failed overrides change nothing");
+    }
+
+    #[test]
+    fn from_sources_applies_file_then_flags_then_validates() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.toml");
+        std::fs::write(&p, "[ssa]\nd_min = 0.3\n[rates]\ncontrol_hz = 100\n").unwrap();
+        let c = RunConfig::from_sources(Some(&p), &["ssa.eta=0.7"]).unwrap();
+        assert_eq!(
+            (c.ssa.d_min, c.ssa.eta, c.rates.control_hz),
+            (0.3, 0.7, 100.0)
+        );
+        let e = RunConfig::from_sources(Some(&p), &["rates.human_hz=200"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("rates.human_hz: must be ≤ rates.control_hz (100), got 200"),
+            "{e}"
+        );
+        let e = RunConfig::from_sources(None::<&Path>, &["ssa.d_min=0"])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "ssa.d_min: must be > 0, got 0");
+    }
+
+    #[test]
+    fn recorder_options_follow_the_record_section() {
+        let mut c = RunConfig::default();
+        c.record.chunk_size_kib = 64;
+        c.record.flush_interval_s = 0.25;
+        c.record.queue_capacity = 100;
+        let o = c.record.recorder_options();
+        assert_eq!(o.chunk_size, 64 * 1024);
+        assert_eq!(o.flush_interval, std::time::Duration::from_millis(250));
+        assert_eq!(o.queue_capacity, 100);
+        assert_eq!(
+            RunConfig::default().record.recorder_options(),
+            crate::record::RecorderOptions::default()
+        );
+    }
+}
