@@ -8,7 +8,9 @@
 //! transport over std sockets and threads on top.
 
 pub mod config;
+pub mod fanuc;
 pub mod queue;
 pub mod record;
 pub mod report;
+pub mod rt;
 pub mod shutdown;
