@@ -16,6 +16,9 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use serocs_control::geometry::HumanRadii;
+use serocs_control::ssa::SsaParams;
+use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS};
 
 mod locate;
 mod validate;
@@ -152,7 +155,7 @@ pub struct PredictorConfig {
     pub model: PathBuf,
     /// Past observations fed to the predictor, samples. Default 10.
     pub past: usize,
-    /// Predicted future steps, samples. Default 10.
+    /// Predicted future steps, samples, in [1, MAX_PREDICTION_STEPS = 8]. Default 8.
     pub future: usize,
     /// RLS-PAA forgetting factor λ1, in (0, 1]. Default 0.998.
     pub lambda1: f64,
@@ -166,42 +169,72 @@ impl Default for PredictorConfig {
             kind: PredictorKind::LrRls,
             model: PathBuf::new(),
             past: 10,
-            future: 10,
+            future: MAX_PREDICTION_STEPS,
             lambda1: 0.998,
             lambda2: 1.0,
         }
     }
 }
 
-/// `[ssa]`: the safe set algorithm (short-term, every control tick).
+/// `[ssa]`: the safe set algorithm (short-term, every control tick). Defaults are
+/// [`SsaParams::default`](serocs_control::ssa::SsaParams).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SsaConfig {
-    /// Minimum distance between robot and human capsules, m, > 0. Default 0.15.
+    /// Minimum distance between robot and human surfaces, m, > 0. Default 0.15.
     pub d_min: f64,
     /// Gain of the distance rate in the safety index φ = d_min² − d² − k_φ·ḋ, s·m, ≥ 0.
     /// Default 0.5.
     pub k_phi: f64,
-    /// Margin: φ must decrease at least at η when positive, m²/s, ≥ 0. Default 0.5.
+    /// φ must decrease at least at η when non-negative, m²/s, > 0. Default 0.3.
     pub eta: f64,
-    /// Per-joint weights of the deviation from the nominal command (6 values, > 0).
-    /// Default all 1.
+    /// Per-joint weights (diagonal of Q) of the deviation from the nominal command, 6 values
+    /// > 0. Default all 1.
     pub q_weights: [f64; 6],
-    /// Radius of the human wrist/hand capsule, m, ≥ 0. Default 0.05.
+    /// Radius of the sphere around the tracked wrist, m, ≥ 0. Default 0.08.
     pub wrist_radius: f64,
-    /// Radius of the human forearm capsule, m, ≥ 0. Default 0.06.
+    /// Radius of the human forearm capsule, m, ≥ 0. Default 0.05.
     pub forearm_radius: f64,
+    /// Fraction of the URDF velocity limits SSA may command, (0, 1]. Default 1.
+    pub velocity_scale: f64,
+    /// Speed of the fallback retreat as a fraction of the velocity limits, (0, 1]. Default 0.2.
+    pub retreat_scale: f64,
 }
 
 impl Default for SsaConfig {
     fn default() -> Self {
+        let p = SsaParams::default();
+        let mut q_weights = [0.0; 6];
+        for (i, w) in q_weights.iter_mut().enumerate() {
+            *w = p.q_weight[(i, i)];
+        }
         Self {
-            d_min: 0.15,
-            k_phi: 0.5,
-            eta: 0.5,
-            q_weights: [1.0; 6],
-            wrist_radius: 0.05,
-            forearm_radius: 0.06,
+            d_min: p.d_min,
+            k_phi: p.k_phi,
+            eta: p.eta,
+            q_weights,
+            wrist_radius: p.radii.wrist,
+            forearm_radius: p.radii.forearm,
+            velocity_scale: p.velocity_scale,
+            retreat_scale: p.retreat_scale,
+        }
+    }
+}
+
+impl SsaConfig {
+    /// The safety controller parameters these settings mean (Q diagonal from `q_weights`).
+    pub fn params(&self) -> SsaParams {
+        SsaParams {
+            d_min: self.d_min,
+            k_phi: self.k_phi,
+            eta: self.eta,
+            q_weight: nalgebra::SMatrix::from_diagonal(&nalgebra::SVector::from(self.q_weights)),
+            radii: HumanRadii {
+                wrist: self.wrist_radius,
+                forearm: self.forearm_radius,
+            },
+            velocity_scale: self.velocity_scale,
+            retreat_scale: self.retreat_scale,
         }
     }
 }
@@ -210,7 +243,7 @@ impl Default for SsaConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CfsConfig {
-    /// Plan length, points (≤ 64, the telemetry's plan size). Default 30.
+    /// Plan length, points, in [2, MAX_PLAN_POINTS = 64]. Default 30.
     pub horizon: usize,
     /// Time between plan points, s, > 0. Default 0.1.
     pub dt: f64,
@@ -227,7 +260,7 @@ pub struct CfsConfig {
 impl Default for CfsConfig {
     fn default() -> Self {
         Self {
-            horizon: 30,
+            horizon: 30.min(MAX_PLAN_POINTS),
             dt: 0.1,
             max_iterations: 10,
             tolerance: 1e-3,
@@ -695,6 +728,8 @@ mod tests {
     fn overrides_parse_toml_or_bare_strings() {
         let mut c = RunConfig::default();
         c.apply_override("ssa.d_min", "0.2").unwrap();
+        c.apply_override("ssa.q_weights", "[1, 1, 2, 1, 1, 0.5]")
+            .unwrap();
         c.apply_override("cfs.horizon", "40").unwrap();
         c.apply_override("human.source", "ros").unwrap();
         c.apply_override("human.topic", "/vision/wrist").unwrap();
@@ -705,6 +740,9 @@ mod tests {
         c.apply_override("controller.address", "\"10.0.0.5\"")
             .unwrap();
         assert_eq!(c.ssa.d_min, 0.2);
+        assert_eq!(c.ssa.params().q_weight[(2, 2)], 2.0);
+        assert_eq!(c.ssa.params().q_weight[(5, 5)], 0.5);
+        assert_eq!(c.ssa.params().q_weight[(0, 1)], 0.0);
         assert_eq!(c.cfs.horizon, 40);
         assert_eq!(c.human.source, HumanSource::Ros);
         assert_eq!(c.human.topic, "/vision/wrist");
@@ -763,6 +801,18 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert_eq!(e, "ssa.d_min: must be > 0, got 0");
+    }
+
+    #[test]
+    fn default_ssa_section_is_the_controllers_default() {
+        assert_eq!(SsaConfig::default().params(), SsaParams::default());
+        let mut c = RunConfig::default();
+        c.ssa.eta = 0.0;
+        c.ssa.retreat_scale = 2.0;
+        // The control crate's own validation agrees with ours.
+        assert!(c.ssa.params().validate().is_err());
+        let keys: Vec<_> = validate::issues(&c).into_iter().map(|i| i.key).collect();
+        assert_eq!(keys, ["ssa.eta", "ssa.retreat_scale"]);
     }
 
     #[test]

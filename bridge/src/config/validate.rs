@@ -3,6 +3,8 @@
 
 use std::fmt;
 
+use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS};
+
 use super::{HumanSource, PredictorKind, RunConfig};
 
 /// One problem with one key.
@@ -157,22 +159,24 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         );
     }
     k.count("predictor.past", p.past, 1, 1000);
-    k.count("predictor.future", p.future, 1, 1000);
+    k.count("predictor.future", p.future, 1, MAX_PREDICTION_STEPS);
     k.in_range("predictor.lambda1", p.lambda1, 0.0, 1.0);
     k.positive("predictor.lambda2", p.lambda2);
 
     let s = &c.ssa;
     k.positive("ssa.d_min", s.d_min);
     k.non_negative("ssa.k_phi", s.k_phi);
-    k.non_negative("ssa.eta", s.eta);
+    k.positive("ssa.eta", s.eta);
     for (i, w) in s.q_weights.iter().enumerate() {
         k.positive(&format!("ssa.q_weights[{i}]"), *w);
     }
     k.non_negative("ssa.wrist_radius", s.wrist_radius);
     k.non_negative("ssa.forearm_radius", s.forearm_radius);
+    k.in_range("ssa.velocity_scale", s.velocity_scale, 0.0, 1.0);
+    k.in_range("ssa.retreat_scale", s.retreat_scale, 0.0, 1.0);
 
     let f = &c.cfs;
-    k.count("cfs.horizon", f.horizon, 2, 64);
+    k.count("cfs.horizon", f.horizon, 2, MAX_PLAN_POINTS);
     k.positive("cfs.dt", f.dt);
     k.count("cfs.max_iterations", f.max_iterations, 1, 1000);
     k.positive("cfs.tolerance", f.tolerance);
