@@ -164,6 +164,7 @@ fn topic_filter_and_sink_errors() {
     let options = ReplayOptions {
         speed: f64::INFINITY,
         topics: vec!["/human/wrist".into()],
+        ..ReplayOptions::default()
     };
     let mut n = 0;
     let report = replay(&path, &options, &mut SimClock::default(), |m| {

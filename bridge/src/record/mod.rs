@@ -23,7 +23,7 @@ pub mod writer;
 
 pub use replay::{
     Pacer, ReplayClock, ReplayError, ReplayMessage, ReplayOptions, ReplayReport, SimClock,
-    SystemClock, Wake, replay,
+    SystemClock, Wake, replay, replay_from,
 };
 pub use topic::{RecordItem, TopicInfo};
 pub use worker::{RecordReport, Recorder};

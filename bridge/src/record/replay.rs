@@ -10,7 +10,7 @@
 //! why it ended ([`ReplayReport::truncated`]).
 
 use std::fs::File;
-use std::io::BufReader;
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -19,8 +19,8 @@ use mcap::sans_io::LinearReaderOptions;
 use super::writer::MD5SUM_KEY;
 use crate::shutdown::Shutdown;
 
-/// Largest record the replay reader accepts, bytes (a hostile or corrupt length cannot make it
-/// allocate more). Chunks of serocs recordings are ~256 KiB.
+/// Default largest record the replay reader accepts, bytes (a hostile or corrupt length cannot
+/// make it allocate more). Chunks of serocs recordings are ~256 KiB.
 pub const MAX_RECORD_BYTES: usize = 64 * 1024 * 1024;
 
 /// One message handed to the replay sink. Borrowed: copy what you keep.
@@ -168,6 +168,9 @@ pub struct ReplayOptions {
     pub speed: f64,
     /// Only these topics (all when empty).
     pub topics: Vec<String>,
+    /// Largest record accepted, bytes (a corrupt length cannot make the reader allocate
+    /// more). Default [`MAX_RECORD_BYTES`].
+    pub max_record_bytes: usize,
 }
 
 impl Default for ReplayOptions {
@@ -175,6 +178,7 @@ impl Default for ReplayOptions {
         Self {
             speed: 1.0,
             topics: Vec::new(),
+            max_record_bytes: MAX_RECORD_BYTES,
         }
     }
 }
@@ -232,22 +236,49 @@ pub fn replay<C, F, E>(
     path: &Path,
     options: &ReplayOptions,
     clock: &mut C,
-    mut sink: F,
+    sink: F,
 ) -> Result<ReplayReport, ReplayError<E>>
 where
     C: ReplayClock,
     F: FnMut(&ReplayMessage<'_>) -> Result<(), E>,
     E: std::error::Error + 'static,
 {
+    let file = File::open(path).map_err(|source| ReplayError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    replay_from(
+        BufReader::with_capacity(256 * 1024, file),
+        path,
+        options,
+        clock,
+        sink,
+    )
+}
+
+/// [`replay`] from any seekable source (`origin` names it in errors). Hostile input is
+/// refused with an error, never a panic (fuzzed: fuzz/fuzz_targets/record_replay.rs).
+pub fn replay_from<R, C, F, E>(
+    mut source: R,
+    origin: &Path,
+    options: &ReplayOptions,
+    clock: &mut C,
+    mut sink: F,
+) -> Result<ReplayReport, ReplayError<E>>
+where
+    R: Read + Seek,
+    C: ReplayClock,
+    F: FnMut(&ReplayMessage<'_>) -> Result<(), E>,
+    E: std::error::Error + 'static,
+{
+    let path = origin;
     if options.speed.is_nan() || options.speed <= 0.0 {
         return Err(ReplayError::BadSpeed(options.speed));
     }
-    let open_error = |source| ReplayError::Open {
+    let (starts, finished) = magic_at_ends(&mut source).map_err(|source| ReplayError::Open {
         path: path.to_path_buf(),
         source,
-    };
-    let mut file = File::open(path).map_err(open_error)?;
-    let (starts, finished) = magic_at_ends(&mut file).map_err(open_error)?;
+    })?;
     if !starts {
         return Err(ReplayError::NotMcap {
             path: path.to_path_buf(),
@@ -257,11 +288,8 @@ where
     let reader_options = LinearReaderOptions::default()
         .with_skip_end_magic(true)
         .with_prevalidate_chunk_crcs(true)
-        .with_record_length_limit(MAX_RECORD_BYTES);
-    let reader = mcap::io::MessageReader::new_with_options(
-        BufReader::with_capacity(256 * 1024, file),
-        reader_options,
-    );
+        .with_record_length_limit(options.max_record_bytes);
+    let reader = mcap::io::MessageReader::new_with_options(source, reader_options);
     let mut pacer = Pacer::new(options.speed);
     let mut report = ReplayReport::default();
     for next in reader {
@@ -316,14 +344,13 @@ where
     Ok(report)
 }
 
-/// Whether the file starts with the MCAP magic (it is MCAP) and ends with it (a finished
+/// Whether the source starts with the MCAP magic (it is MCAP) and ends with it (a finished
 /// recording); rewinds to the start.
-fn magic_at_ends(file: &mut File) -> std::io::Result<(bool, bool)> {
-    use std::io::{Read, Seek, SeekFrom};
+fn magic_at_ends<R: Read + Seek>(file: &mut R) -> std::io::Result<(bool, bool)> {
     let len = file.seek(SeekFrom::End(0))?;
     let n = mcap::MAGIC.len() as u64;
     let mut magic = [0u8; 8];
-    let read_at = |file: &mut File, pos: SeekFrom, buf: &mut [u8; 8]| -> std::io::Result<bool> {
+    let read_at = |file: &mut R, pos: SeekFrom, buf: &mut [u8; 8]| -> std::io::Result<bool> {
         file.seek(pos)?;
         file.read_exact(buf)?;
         Ok(buf[..] == *mcap::MAGIC)
@@ -367,6 +394,75 @@ mod tests {
         stop.trigger(crate::shutdown::ShutdownReason::Requested);
         let deadline = clock.now() + Duration::from_secs(3600);
         assert_eq!(clock.sleep_until(deadline), Wake::Stop);
+    }
+
+    fn small_recording() -> Vec<u8> {
+        use crate::record::{McapRecorder, RecordItem, RecorderOptions, TopicInfo};
+        let topic = std::sync::Arc::new(TopicInfo::new(
+            "/chatter",
+            "std_msgs/String",
+            "992ce8a1687cec8c8bd883ec73ca41d1",
+            "string data\n",
+        ));
+        let options = RecorderOptions {
+            chunk_size: 64,
+            ..RecorderOptions::default()
+        };
+        let mut w = McapRecorder::new(std::io::Cursor::new(Vec::new()), &options).unwrap();
+        for i in 0..20u64 {
+            let text = format!("hello {i}");
+            let mut data = (text.len() as u32).to_le_bytes().to_vec();
+            data.extend_from_slice(text.as_bytes());
+            w.write(&RecordItem {
+                topic: std::sync::Arc::clone(&topic),
+                log_time_ns: i * 1000,
+                publish_time_ns: i * 1000,
+                data,
+            })
+            .unwrap();
+        }
+        w.finish_into_inner().unwrap().0.into_inner()
+    }
+
+    fn replay_bytes(bytes: &[u8]) -> Result<ReplayReport, ReplayError<std::io::Error>> {
+        let options = ReplayOptions {
+            speed: f64::INFINITY,
+            // Corrupt lengths would otherwise make each case allocate up to 64 MiB.
+            max_record_bytes: 64 * 1024,
+            ..ReplayOptions::default()
+        };
+        replay_from(
+            std::io::Cursor::new(bytes),
+            Path::new("mem.mcap"),
+            &options,
+            &mut SimClock::default(),
+            |_| Ok(()),
+        )
+    }
+
+    #[test]
+    fn a_finished_recording_replays_whole() {
+        let report = replay_bytes(&small_recording()).unwrap();
+        assert_eq!((report.messages, report.truncated), (20, None));
+    }
+
+    /// Single-byte corruptions spread over a valid file (every 7th byte, three patterns in
+    /// turn; the fuzz target covers the rest) give a result or an error, never a panic, and
+    /// never more messages than were written.
+    #[test]
+    fn corrupted_bytes_never_panic() {
+        let good = small_recording();
+        for i in (0..good.len()).step_by(7) {
+            let mut bad = good.clone();
+            bad[i] ^= [0x01u8, 0x80, 0xff][i % 3];
+            if let Ok(report) = replay_bytes(&bad) {
+                assert!(report.messages <= 20, "byte {i}");
+            }
+        }
+        assert!(matches!(
+            replay_bytes(b""),
+            Err(ReplayError::NotMcap { .. })
+        ));
     }
 
     #[test]
