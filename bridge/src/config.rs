@@ -346,6 +346,8 @@ pub struct RecordConfig {
     pub flush_interval_s: f64,
     /// Messages buffered in front of the recording thread, ≥ 1. Default 8192.
     pub queue_capacity: usize,
+    /// lz4-compress chunks. Default true.
+    pub compress: bool,
 }
 
 impl Default for RecordConfig {
@@ -357,6 +359,7 @@ impl Default for RecordConfig {
             chunk_size_kib: o.chunk_size / 1024,
             flush_interval_s: o.flush_interval.as_secs_f64(),
             queue_capacity: o.queue_capacity,
+            compress: o.compress,
         }
     }
 }
@@ -370,6 +373,7 @@ impl RecordConfig {
                 self.flush_interval_s.clamp(1e-3, 3600.0),
             ),
             queue_capacity: self.queue_capacity,
+            compress: self.compress,
             ..crate::record::RecorderOptions::default()
         }
     }

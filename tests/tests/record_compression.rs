@@ -93,6 +93,7 @@ fn chunk_compression_ratio() {
     ));
     let options = RecorderOptions {
         queue_capacity: 1 << 16,
+        compress: false,
         ..RecorderOptions::default()
     };
     let r = Recorder::start(&path, &options).unwrap();

@@ -23,24 +23,30 @@ use serocs_bridge::shutdown::Shutdown;
 
 const CHILD_PATH: &str = "SEROCS_RECORD_CHILD_PATH";
 /// Messages per chunk in the SIGKILL child (it flushes after every this many).
-const PER_CHUNK: u64 = 20;
-/// Payload size: 20 × 8 KiB per chunk is larger than the 64 KiB file buffer, so a partial
-/// chunk does reach the file when the kill lands mid-chunk.
+const PER_CHUNK: u64 = 40;
+/// Payload size, of random letters so lz4 cannot shrink it much: 30 × 8 KiB of a chunk is
+/// far more than the 64 KiB file buffer even compressed, so a partial chunk does reach the
+/// file when the kill lands mid-chunk (the test checks it).
 const PAYLOAD: usize = 8192;
-/// After this many messages of a chunk (15 × 8 KiB > 64 KiB: part of the chunk is in the
-/// file) of the chunk after KILL_CHUNKS complete ones, the child prints
-/// `midchunk <flushed so far>` and pauses, so the kill lands there.
-const MID_CHUNK: u64 = 15;
+/// After this many messages of the chunk that follows KILL_CHUNKS complete ones, the child
+/// prints `midchunk <flushed so far>` and pauses, so the kill lands there.
+const MID_CHUNK: u64 = 30;
 /// Complete chunks before the kill.
 const KILL_CHUNKS: u64 = 5;
 /// The child stops by itself after this many messages (bounded loop).
 const CHILD_MAX: u64 = 200_000;
 
+/// Message `i`: its number, then letters from a xorshift generator seeded by `i`.
 fn payload(i: u64) -> String {
-    let head = format!("message {i} ");
-    let mut s = head.clone();
+    let mut s = format!("message {i} ");
+    let mut x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
     while s.len() < PAYLOAD {
-        s.push(char::from(b'a' + (i % 26) as u8));
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        s.push(char::from(
+            b"abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_"[(x % 64) as usize],
+        ));
     }
     s
 }
@@ -61,24 +67,26 @@ fn spawn_child(test: &str, path: &Path) -> Child {
         .unwrap()
 }
 
-/// Reads the child's stdout until `n` lines start with `prefix`; returns the last such line's
-/// number.
-fn wait_for_lines(child: &mut Child, prefix: &str, n: usize) -> u64 {
+/// Reads the child's stdout up to the first line containing `marker`; returns the words after
+/// `flushed` / `midchunk` of every line read (libtest prints `test <name> ... ` without a
+/// newline before the child's first line, so lines are searched, not prefix-matched).
+fn read_until(child: &mut Child, marker: &str) -> Vec<Vec<String>> {
     let stdout = child.stdout.take().unwrap();
-    let mut seen = 0;
-    let mut last = 0;
+    let mut out = Vec::new();
     for line in BufReader::new(stdout).lines() {
         let line = line.unwrap();
-        // libtest prints `test <name> ... ` without a newline before the child's first line.
-        if let Some((_, rest)) = line.split_once(prefix) {
-            last = rest.trim().parse().unwrap();
-            seen += 1;
-            if seen == n {
-                return last;
+        for key in ["flushed ", "midchunk "] {
+            if let Some((_, rest)) = line.split_once(key) {
+                let mut words = vec![key.trim().to_string()];
+                words.extend(rest.split_whitespace().map(str::to_string));
+                out.push(words);
             }
         }
+        if line.contains(marker) {
+            return out;
+        }
     }
-    panic!("child ended after {seen} `{prefix}` lines (last {last})");
+    panic!("child ended before `{marker}`: {out:?}");
 }
 
 fn child_path() -> PathBuf {
@@ -87,10 +95,10 @@ fn child_path() -> PathBuf {
     )
 }
 
-/// Child of `sigkill_leaves_file_readable_up_to_last_complete_chunk`: writes synchronously,
-/// closing a chunk every PER_CHUNK messages and then printing `flushed <count>`; in every
-/// chunk it also prints `midchunk <count flushed>` after MID_CHUNK messages of chunk
-/// KILL_CHUNKS + 1 and pauses there.
+/// Child of `sigkill_leaves_file_readable_up_to_last_complete_chunk`: writes synchronously
+/// (lz4, as recorded for real), closing a chunk every PER_CHUNK messages and then printing
+/// `flushed <count> size <file bytes>`; after MID_CHUNK messages of chunk KILL_CHUNKS + 1 it
+/// prints `midchunk <count flushed>` and pauses there.
 #[test]
 #[ignore = "child process of the SIGKILL test"]
 fn child_sigkill_writer() {
@@ -107,7 +115,8 @@ fn child_sigkill_writer() {
             .unwrap();
         if (i + 1) % PER_CHUNK == 0 {
             w.flush().unwrap();
-            println!("flushed {}", i + 1);
+            let size = std::fs::metadata(&path).unwrap().len();
+            println!("flushed {} size {size}", i + 1);
         } else if i + 1 == KILL_CHUNKS * PER_CHUNK + MID_CHUNK {
             println!("midchunk {}", i + 1 - MID_CHUNK);
             // Long enough for the parent to kill us here even on a loaded machine.
@@ -123,14 +132,20 @@ fn sigkill_leaves_file_readable_up_to_last_complete_chunk() {
     let path = dir.path().join("killed.mcap");
     let mut child = spawn_child("child_sigkill_writer", &path);
     // KILL_CHUNKS chunks complete, the next one partly in the file.
-    let flushed = wait_for_lines(&mut child, "midchunk ", 1);
-    assert_eq!(flushed, KILL_CHUNKS * PER_CHUNK);
+    let lines = read_until(&mut child, "midchunk");
     child.kill().unwrap(); // SIGKILL on Unix: no cleanup runs in the child.
     child.wait().unwrap();
+    let last = lines.last().unwrap();
+    let flushed: u64 = last[1].parse().unwrap();
+    assert_eq!(
+        (last[0].as_str(), flushed),
+        ("midchunk", KILL_CHUNKS * PER_CHUNK)
+    );
+    let flushed_size: u64 = lines[lines.len() - 2][3].parse().unwrap();
     let size = std::fs::metadata(&path).unwrap().len();
     assert!(
-        size > flushed * PAYLOAD as u64 + 64 * 1024,
-        "partial chunk not in the file ({size} bytes)"
+        size > flushed_size + 16 * 1024,
+        "partial chunk not in the file ({size} bytes, {flushed_size} at the last flush)"
     );
 
     // The crate's recovery path: a linear read that tolerates a missing end.

@@ -58,7 +58,7 @@ fn python_reader_decodes_every_channel() {
     assert_eq!(r["statistics"]["message_count"], json!(expected_total));
     assert_eq!(r["statistics"]["channel_count"], json!(3));
     assert!(r["statistics"]["chunk_count"].as_u64().unwrap() > 10);
-    assert_eq!(r["chunk_compression"], json!([""]));
+    assert_eq!(r["chunk_compression"], json!(["lz4"]));
 
     // Schemas: ros1msg with the full definitions we gave.
     let schemas = r["schemas"].as_array().unwrap();

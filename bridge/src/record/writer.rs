@@ -40,6 +40,9 @@ pub struct RecorderOptions {
     /// Capacity of the drop-oldest queue in front of the worker thread, messages. Default 8192
     /// (≈ 8 s of all topics at 125 Hz; a stalled disk beyond that drops the oldest).
     pub queue_capacity: usize,
+    /// Compress chunks with lz4 (default true: about 10× smaller files for well under 1 % of
+    /// a core, see docs/recording.md); false writes uncompressed chunks.
+    pub compress: bool,
 }
 
 impl Default for RecorderOptions {
@@ -49,6 +52,7 @@ impl Default for RecorderOptions {
             flush_interval: Duration::from_secs(1),
             max_topics: 256,
             queue_capacity: 8192,
+            compress: true,
         }
     }
 }
@@ -147,13 +151,13 @@ impl McapRecorder<BufWriter<File>> {
 }
 
 impl<W: Write + Seek> McapRecorder<W> {
-    /// Starts an MCAP stream on `w` (profile `ros1`, chunked, uncompressed: see
-    /// docs/recording.md for why no compression).
+    /// Starts an MCAP stream on `w` (profile `ros1`, chunked, lz4 unless
+    /// [`RecorderOptions::compress`] is false).
     pub fn new(w: W, options: &RecorderOptions) -> Result<Self, RecordError> {
         let writer = mcap::WriteOptions::new()
             .profile(PROFILE)
             .library(concat!("serocs-", env!("CARGO_PKG_VERSION")))
-            .compression(None)
+            .compression(options.compress.then_some(mcap::Compression::Lz4))
             .use_chunks(true)
             .chunk_size(Some(options.chunk_size.max(1)))
             .create(w)?;
@@ -385,9 +389,26 @@ mod tests {
     }
 
     #[test]
+    fn chunks_are_lz4_unless_disabled() {
+        let a = string_topic("/a");
+        let items: Vec<_> = (0..100).map(|i| item(&a, i, "same text again")).collect();
+        for (compress, name) in [(true, "lz4"), (false, "")] {
+            let options = RecorderOptions {
+                compress,
+                ..RecorderOptions::default()
+            };
+            let (bytes, _) = record(&items, &options);
+            let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+            assert!(summary.chunk_indexes.iter().all(|c| c.compression == name));
+            assert_eq!(mcap::MessageStream::new(&bytes).unwrap().count(), 100);
+        }
+    }
+
+    #[test]
     fn chunks_stay_near_the_chunk_size() {
         let options = RecorderOptions {
             chunk_size: 4096,
+            compress: false,
             ..RecorderOptions::default()
         };
         let a = string_topic("/a");
