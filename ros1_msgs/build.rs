@@ -1,0 +1,43 @@
+//! Generates the Rust message types of this crate from the vendored `.msg` files under
+//! `msg/<package>/<Type>.msg`, with md5sums and full definitions computed by the genmsg
+//! algorithm (see `build/genmsg.rs`).
+
+#[path = "build/genmsg.rs"]
+#[allow(dead_code, unreachable_pub)]
+mod genmsg;
+#[path = "src/md5.rs"]
+#[allow(dead_code, unreachable_pub)]
+mod md5;
+
+use std::path::Path;
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("msg");
+    println!("cargo:rerun-if-changed=msg");
+    println!("cargo:rerun-if-changed=build/genmsg.rs");
+    let mut registry = genmsg::Registry::new();
+    let mut packages: Vec<_> = std::fs::read_dir(&root)
+        .expect("msg/ exists")
+        .map(|e| e.expect("readable msg/").path())
+        .collect();
+    packages.sort();
+    for pkg_dir in packages {
+        let package = pkg_dir.file_name().unwrap().to_string_lossy().to_string();
+        println!("cargo:rerun-if-changed={}", pkg_dir.display());
+        let mut files: Vec<_> = std::fs::read_dir(&pkg_dir)
+            .expect("package dir readable")
+            .map(|e| e.expect("readable").path())
+            .filter(|p| p.extension().is_some_and(|x| x == "msg"))
+            .collect();
+        files.sort();
+        for file in files {
+            let name = file.file_stem().unwrap().to_string_lossy().to_string();
+            let text = std::fs::read_to_string(&file).expect(".msg is UTF-8");
+            let spec = genmsg::parse(&package, &name, &text).unwrap_or_else(|e| panic!("{e}"));
+            registry.insert(spec.full_name(), spec);
+        }
+    }
+    let code = genmsg::generate(&registry, &md5::md5_hex).unwrap_or_else(|e| panic!("{e}"));
+    let out = Path::new(&std::env::var("OUT_DIR").unwrap()).join("messages.rs");
+    std::fs::write(out, code).expect("OUT_DIR writable");
+}
