@@ -9,3 +9,4 @@
 
 pub mod queue;
 pub mod report;
+pub mod ros1;

@@ -1,0 +1,33 @@
+//! A roscpp-compatible ROS 1 node, written for serocs (notes/ros1.md): the master and
+//! parameter client, the whole slave XML-RPC API the introspection tools call, TCPROS
+//! publishing with latching and per-connection drop-oldest queues, TCPROS subscribing with
+//! `publisherUpdate` reconciliation and reconnection, names and remapping, `/rosout`.
+//!
+//! Layers: [`xmlrpc`], [`http`] and [`header`] are pure codecs over bytes; [`names`] is pure;
+//! [`rpc`], [`master`], [`slave`], [`publisher`], [`subscriber`] and [`node`] are the thin
+//! std-socket transport, one thread per connection, every queue bounded.
+//!
+//! ```no_run
+//! use serocs_bridge::ros1::{Node, NodeOptions, msgs::sensor_msgs::JointState};
+//! let node = Node::start(NodeOptions::from_env("serocs", &std::env::args().collect::<Vec<_>>()))?;
+//! let joints = node.advertise::<JointState>("joint_states", false)?;
+//! joints.publish(&JointState::default()); // never blocks
+//! # Ok::<(), serocs_bridge::ros1::NodeError>(())
+//! ```
+
+pub mod header;
+pub mod http;
+pub mod master;
+pub mod names;
+pub mod node;
+pub mod publisher;
+pub mod rpc;
+pub mod slave;
+pub mod subscriber;
+pub mod xmlrpc;
+
+pub use node::{Node, NodeError, NodeOptions};
+pub use publisher::{Publisher, PublisherStats};
+pub use serocs_ros1_msgs as msgs;
+pub use subscriber::{Subscriber, SubscriberStats};
+pub use xmlrpc::Value;

@@ -1,0 +1,686 @@
+//! The ROS 1 node: its XML-RPC server, its one TCPROS port, its master registrations and its
+//! topics, each on its own threads so nothing here ever blocks the caller.
+//!
+//! Master absent: [`Node::start`] succeeds anyway; a registrar thread probes the master every
+//! [`MASTER_RETRY`], registers every topic once it answers (and again when its pid changes,
+//! i.e. it restarted), and [`Node::master_connected`] reports the state. Publishing and the
+//! control loop go on regardless.
+
+use super::header::Header;
+use super::master::MasterClient;
+use super::names::{self, NameError, Names};
+use super::publisher::{self, PubTopic, Publisher};
+use super::slave;
+use super::subscriber::{LinkContext, SubTopic, Subscriber};
+use super::xmlrpc::Value;
+use serocs_ros1_msgs::{RosMessage, Time, rosgraph_msgs, std_msgs};
+use std::collections::BTreeMap;
+use std::marker::PhantomData;
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
+use std::sync::atomic::{AtomicBool, AtomicU32, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// How often the registrar probes an absent master (and re-checks a present one).
+pub const MASTER_RETRY: Duration = Duration::from_millis(500);
+/// Most TCPROS connections (all topics) handled at once.
+pub const MAX_TCPROS_CONNECTIONS: usize = 256;
+/// Most parameter writes waiting for the master.
+pub const MAX_PENDING_PARAMS: usize = 64;
+
+/// How to start a node.
+#[derive(Debug, Clone)]
+pub struct NodeOptions {
+    /// `http://host:port/` of the master (`ROS_MASTER_URI`, `__master:=`).
+    pub master_uri: String,
+    /// Node name, relative or global (`__name:=`).
+    pub name: String,
+    /// Namespace (`ROS_NAMESPACE`, `__ns:=`).
+    pub namespace: String,
+    /// `from:=to` remappings.
+    pub remaps: Vec<(String, String)>,
+    /// The host put in our URIs (`ROS_HOSTNAME` / `ROS_IP` / `__ip:=`).
+    pub advertised_host: String,
+    /// Where to bind the XML-RPC and TCPROS ports; `None` binds the advertised host's
+    /// address (never 0.0.0.0 unless given here).
+    pub bind_ip: Option<IpAddr>,
+    /// Per-subscriber-connection queue of a publisher (frames), drop-oldest.
+    pub publisher_queue: usize,
+    /// Largest message accepted by a subscriber link, bytes.
+    pub max_message_len: usize,
+    /// Publish our log lines on `/rosout`.
+    pub rosout: bool,
+}
+
+impl NodeOptions {
+    /// Options from the environment (`ROS_MASTER_URI`, `ROS_IP`, `ROS_HOSTNAME`,
+    /// `ROS_NAMESPACE`) and ROS command-line arguments (`__name:=`, `__ns:=`, `__master:=`,
+    /// `__ip:=`, `from:=to`), the arguments winning.
+    pub fn from_env<S: AsRef<str>>(default_name: &str, args: &[S]) -> Self {
+        let env = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        let a = names::parse_args(args);
+        let host = a.host.clone().unwrap_or_else(|| {
+            names::advertised_host(env("ROS_HOSTNAME").as_deref(), env("ROS_IP").as_deref())
+        });
+        Self {
+            master_uri: a
+                .master_uri
+                .or_else(|| env("ROS_MASTER_URI"))
+                .unwrap_or_else(|| "http://localhost:11311".into()),
+            name: a.name.unwrap_or_else(|| default_name.to_string()),
+            namespace: a
+                .namespace
+                .or_else(|| env("ROS_NAMESPACE"))
+                .unwrap_or_default(),
+            remaps: a.remaps,
+            advertised_host: host,
+            bind_ip: None,
+            publisher_queue: 16,
+            max_message_len: 16 * 1024 * 1024,
+            rosout: true,
+        }
+    }
+
+    /// Options for a node on loopback talking to `master_uri` (tests, benchmarks).
+    pub fn loopback(master_uri: &str, name: &str) -> Self {
+        Self {
+            master_uri: master_uri.to_string(),
+            name: name.to_string(),
+            namespace: String::new(),
+            remaps: Vec::new(),
+            advertised_host: "127.0.0.1".into(),
+            bind_ip: None,
+            publisher_queue: 16,
+            max_message_len: 16 * 1024 * 1024,
+            rosout: true,
+        }
+    }
+}
+
+/// Why a node could not start or an operation was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// A bad node, topic or parameter name.
+    #[error(transparent)]
+    Name(#[from] NameError),
+    /// Binding or resolving failed.
+    #[error("i/o: {0}")]
+    Io(#[from] std::io::Error),
+    /// The topic is already advertised/subscribed with another type.
+    #[error("topic {topic} already used with type {existing}")]
+    TypeClash {
+        /// The topic.
+        topic: String,
+        /// Its existing type.
+        existing: String,
+    },
+    /// A master call failed (for calls that need the master now).
+    #[error(transparent)]
+    Master(#[from] super::rpc::RpcError),
+}
+
+#[derive(Debug, Clone)]
+struct PendingParam {
+    key: String,
+    value: Value,
+    only_if_absent: bool,
+}
+
+/// The state shared by the node's threads.
+pub(crate) struct Inner {
+    pub(crate) names: Names,
+    pub(crate) master: MasterClient,
+    pub(crate) host: String,
+    pub(crate) tcpros_port: u16,
+    options: NodeOptions,
+    pubs: Mutex<BTreeMap<String, Arc<PubTopic>>>,
+    subs: Mutex<BTreeMap<String, Arc<SubTopic>>>,
+    params: Mutex<Vec<PendingParam>>,
+    stop: Arc<AtomicBool>,
+    shutdown_requested: AtomicBool,
+    master_up: AtomicBool,
+    next_id: Arc<AtomicU32>,
+    wake: (Mutex<bool>, std::sync::Condvar),
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+impl Inner {
+    pub(crate) fn publications(&self) -> Vec<Arc<PubTopic>> {
+        lock(&self.pubs).values().cloned().collect()
+    }
+    pub(crate) fn subscriptions(&self) -> Vec<Arc<SubTopic>> {
+        lock(&self.subs).values().cloned().collect()
+    }
+    pub(crate) fn publication(&self, topic: &str) -> Option<Arc<PubTopic>> {
+        lock(&self.pubs).get(topic).cloned()
+    }
+    pub(crate) fn subscription(&self, topic: &str) -> Option<Arc<SubTopic>> {
+        lock(&self.subs).get(topic).cloned()
+    }
+    pub(crate) fn link_context(&self) -> LinkContext {
+        LinkContext {
+            caller_id: self.names.node_name().to_string(),
+            stop: Arc::clone(&self.stop),
+            next_id: Arc::clone(&self.next_id),
+        }
+    }
+    pub(crate) fn stopped(&self) -> bool {
+        self.stop.load(Ordering::Relaxed)
+    }
+    pub(crate) fn request_shutdown(&self) {
+        self.shutdown_requested.store(true, Ordering::Relaxed);
+        self.wake_registrar();
+    }
+    fn wake_registrar(&self) {
+        *lock(&self.wake.0) = true;
+        self.wake.1.notify_all();
+    }
+    fn sleep_registrar(&self, timeout: Duration) {
+        let guard = lock(&self.wake.0);
+        let (mut woken, _) = self
+            .wake
+            .1
+            .wait_timeout_while(guard, timeout, |w| !*w)
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        *woken = false;
+    }
+
+    /// One registrar pass: probe the master, (re)register what is not registered, write
+    /// pending parameters. Returns the master's pid when it answered.
+    fn registrar_pass(&self, last_pid: &mut Option<i32>) {
+        let pid = match self.master.get_pid() {
+            Ok(pid) => pid,
+            Err(e) => {
+                if self.master_up.swap(false, Ordering::Relaxed) {
+                    tracing::warn!(master = %self.master.uri, "ROS master lost ({e}); control goes on, retrying");
+                }
+                return;
+            }
+        };
+        if *last_pid != Some(pid) {
+            if last_pid.is_some() {
+                tracing::warn!("ROS master restarted; registering again");
+            }
+            for t in self.publications() {
+                t.registered.store(false, Ordering::Relaxed);
+            }
+            for t in self.subscriptions() {
+                t.registered.store(false, Ordering::Relaxed);
+            }
+            *last_pid = Some(pid);
+        }
+        if !self.master_up.swap(true, Ordering::Relaxed) {
+            tracing::info!(master = %self.master.uri, node = self.names.node_name(), "ROS master up");
+        }
+        for t in self.publications() {
+            if !t.registered.load(Ordering::Relaxed) {
+                match self.master.register_publisher(&t.name, t.msg_type) {
+                    Ok(_) => t.registered.store(true, Ordering::Relaxed),
+                    Err(e) => tracing::warn!(topic = %t.name, "registerPublisher: {e}"),
+                }
+            }
+        }
+        for t in self.subscriptions() {
+            if !t.registered.load(Ordering::Relaxed) {
+                match self.master.register_subscriber(&t.name, t.msg_type) {
+                    Ok(uris) => {
+                        t.registered.store(true, Ordering::Relaxed);
+                        t.reconcile(&uris, &self.link_context());
+                    }
+                    Err(e) => tracing::warn!(topic = %t.name, "registerSubscriber: {e}"),
+                }
+            }
+        }
+        let pending: Vec<PendingParam> = std::mem::take(&mut *lock(&self.params));
+        let mut failed = Vec::new();
+        for p in pending {
+            let result = if p.only_if_absent {
+                match self.master.has_param(&p.key) {
+                    Ok(true) => Ok(()),
+                    Ok(false) => self.master.set_param(&p.key, p.value.clone()),
+                    Err(e) => Err(e),
+                }
+            } else {
+                self.master.set_param(&p.key, p.value.clone())
+            };
+            if let Err(e) = result {
+                tracing::warn!(key = %p.key, "setParam: {e}");
+                failed.push(p);
+            }
+        }
+        lock(&self.params).extend(failed);
+    }
+
+    fn unregister_all(&self) {
+        if !self.master_up.load(Ordering::Relaxed) {
+            return;
+        }
+        for t in self.publications() {
+            if t.registered.swap(false, Ordering::Relaxed) {
+                let _ = self.master.unregister_publisher(&t.name);
+            }
+        }
+        for t in self.subscriptions() {
+            if t.registered.swap(false, Ordering::Relaxed) {
+                let _ = self.master.unregister_subscriber(&t.name);
+            }
+        }
+    }
+}
+
+fn registrar(inner: &Inner) {
+    let mut last_pid = None;
+    while !inner.stopped() && !inner.shutdown_requested.load(Ordering::Relaxed) {
+        inner.registrar_pass(&mut last_pid);
+        inner.sleep_registrar(MASTER_RETRY);
+    }
+    if inner.shutdown_requested.load(Ordering::Relaxed) {
+        inner.unregister_all();
+    }
+}
+
+fn tcpros_accept(listener: TcpListener, inner: Arc<Inner>) {
+    let active = Arc::new(AtomicUsize::new(0));
+    while !inner.stopped() {
+        match listener.accept() {
+            Ok((stream, _)) => {
+                if active.load(Ordering::Relaxed) >= MAX_TCPROS_CONNECTIONS {
+                    tracing::warn!("TCPROS connection limit reached; closing a new connection");
+                    continue;
+                }
+                active.fetch_add(1, Ordering::Relaxed);
+                let inner = Arc::clone(&inner);
+                let active2 = Arc::clone(&active);
+                let spawned =
+                    std::thread::Builder::new()
+                        .name("ros1-pub".into())
+                        .spawn(move || {
+                            if let Err(e) = serve_tcpros(stream, &inner) {
+                                tracing::debug!("TCPROS connection ended: {e}");
+                            }
+                            active2.fetch_sub(1, Ordering::Relaxed);
+                        });
+                if spawned.is_err() {
+                    active.fetch_sub(1, Ordering::Relaxed);
+                }
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            Err(e) => {
+                tracing::warn!("TCPROS accept: {e}");
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+    }
+}
+
+fn serve_tcpros(stream: TcpStream, inner: &Inner) -> std::io::Result<()> {
+    stream.set_nonblocking(false)?;
+    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
+    stream.set_write_timeout(Some(Duration::from_secs(5)))?;
+    let header = Header::read_from(&mut &stream)?;
+    let refuse = |text: String| -> std::io::Result<()> {
+        tracing::error!(
+            caller = header.get("callerid").unwrap_or("?"),
+            "refusing TCPROS subscriber: {text}"
+        );
+        Header::new([("error", text)]).write_to(&mut &stream)
+    };
+    if header.get("service").is_some() {
+        return refuse("this node offers no services".into());
+    }
+    let topic_name = header.get("topic").unwrap_or("");
+    let Some(topic) = inner.publication(topic_name) else {
+        return refuse(format!(
+            "no topic [{topic_name}] published by {}",
+            inner.names.node_name()
+        ));
+    };
+    if let Err(text) =
+        publisher::check_subscriber_header(&header, &topic.name, topic.msg_type, topic.md5sum)
+    {
+        return refuse(text);
+    }
+    if topic.connection_count() >= publisher::MAX_CONNECTIONS_PER_TOPIC {
+        return refuse(format!("too many subscribers on [{}]", topic.name));
+    }
+    if header.get("tcp_nodelay") == Some("1") {
+        stream.set_nodelay(true)?;
+    }
+    topic
+        .reply_header(inner.names.node_name())
+        .write_to(&mut &stream)?;
+    let subscriber = header.get("callerid").unwrap_or("").to_string();
+    let id = inner.next_id.fetch_add(1, Ordering::Relaxed);
+    topic.serve(id, subscriber, stream, &inner.stop)
+}
+
+/// A running ROS 1 node. Dropping it shuts it down.
+pub struct Node {
+    inner: Arc<Inner>,
+    threads: Vec<JoinHandle<()>>,
+    xmlrpc_uri: String,
+    rosout: Option<Publisher<rosgraph_msgs::Log>>,
+    log_seq: AtomicU32,
+}
+
+impl std::fmt::Debug for Node {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Node({} at {})", self.name(), self.xmlrpc_uri)
+    }
+}
+
+fn bind_address(options: &NodeOptions) -> std::io::Result<IpAddr> {
+    if let Some(ip) = options.bind_ip {
+        return Ok(ip);
+    }
+    if let Ok(ip) = options.advertised_host.parse::<IpAddr>() {
+        return Ok(ip);
+    }
+    (options.advertised_host.as_str(), 0)
+        .to_socket_addrs()?
+        .next()
+        .map(|a| a.ip())
+        .ok_or_else(|| std::io::Error::other(format!("cannot resolve {}", options.advertised_host)))
+}
+
+impl Node {
+    /// Starts the node's servers and registrar. Succeeds with the master absent.
+    pub fn start(options: NodeOptions) -> Result<Self, NodeError> {
+        let names = Names::new(&options.namespace, &options.name, &options.remaps)?;
+        let ip = bind_address(&options)?;
+        let xml_listener = TcpListener::bind(SocketAddr::new(ip, 0))?;
+        let tcp_listener = TcpListener::bind(SocketAddr::new(ip, 0))?;
+        xml_listener.set_nonblocking(true)?;
+        tcp_listener.set_nonblocking(true)?;
+        let host = options.advertised_host.clone();
+        let host_in_uri = if host.contains(':') {
+            format!("[{host}]")
+        } else {
+            host.clone()
+        };
+        let xmlrpc_uri = format!(
+            "http://{host_in_uri}:{}/",
+            xml_listener.local_addr()?.port()
+        );
+        let master_uri = if options.master_uri.ends_with('/') {
+            options.master_uri.clone()
+        } else {
+            format!("{}/", options.master_uri)
+        };
+        let inner = Arc::new(Inner {
+            master: MasterClient {
+                uri: master_uri,
+                caller_id: names.node_name().to_string(),
+                caller_api: xmlrpc_uri.clone(),
+            },
+            names,
+            host,
+            tcpros_port: tcp_listener.local_addr()?.port(),
+            options: options.clone(),
+            pubs: Mutex::new(BTreeMap::new()),
+            subs: Mutex::new(BTreeMap::new()),
+            params: Mutex::new(Vec::new()),
+            stop: Arc::new(AtomicBool::new(false)),
+            shutdown_requested: AtomicBool::new(false),
+            master_up: AtomicBool::new(false),
+            next_id: Arc::new(AtomicU32::new(1)),
+            wake: (Mutex::new(false), std::sync::Condvar::new()),
+        });
+        let mut threads = Vec::new();
+        let i = Arc::clone(&inner);
+        threads.push(
+            std::thread::Builder::new()
+                .name("ros1-xmlrpc-accept".into())
+                .spawn(move || slave::serve(xml_listener, i))?,
+        );
+        let i = Arc::clone(&inner);
+        threads.push(
+            std::thread::Builder::new()
+                .name("ros1-tcpros-accept".into())
+                .spawn(move || tcpros_accept(tcp_listener, i))?,
+        );
+        let i = Arc::clone(&inner);
+        threads.push(
+            std::thread::Builder::new()
+                .name("ros1-registrar".into())
+                .spawn(move || registrar(&i))?,
+        );
+        let mut node = Self {
+            inner,
+            threads,
+            xmlrpc_uri,
+            rosout: None,
+            log_seq: AtomicU32::new(0),
+        };
+        if options.rosout {
+            node.rosout = Some(node.advertise::<rosgraph_msgs::Log>("/rosout", false)?);
+        }
+        Ok(node)
+    }
+
+    /// Advertises `topic` (resolved and remapped). Advertising the same topic again returns
+    /// another handle to the same publisher.
+    pub fn advertise<M: RosMessage>(
+        &self,
+        topic: &str,
+        latched: bool,
+    ) -> Result<Publisher<M>, NodeError> {
+        let name = self.inner.names.resolve(topic)?;
+        let mut pubs = lock(&self.inner.pubs);
+        if let Some(existing) = pubs.get(&name) {
+            if existing.msg_type != M::TYPE {
+                return Err(NodeError::TypeClash {
+                    topic: name,
+                    existing: existing.msg_type.into(),
+                });
+            }
+            return Ok(Publisher {
+                topic: Arc::clone(existing),
+                _type: PhantomData,
+            });
+        }
+        let topic = Arc::new(PubTopic::new::<M>(
+            name.clone(),
+            latched,
+            self.inner.options.publisher_queue,
+        ));
+        pubs.insert(name, Arc::clone(&topic));
+        drop(pubs);
+        self.inner.wake_registrar();
+        Ok(Publisher {
+            topic,
+            _type: PhantomData,
+        })
+    }
+
+    /// Subscribes to `topic` with a receive queue of `capacity` messages (drop-oldest).
+    pub fn subscribe<M: RosMessage>(
+        &self,
+        topic: &str,
+        capacity: usize,
+    ) -> Result<Subscriber<M>, NodeError> {
+        let name = self.inner.names.resolve(topic)?;
+        let mut subs = lock(&self.inner.subs);
+        if let Some(existing) = subs.get(&name) {
+            if existing.msg_type != M::TYPE {
+                return Err(NodeError::TypeClash {
+                    topic: name,
+                    existing: existing.msg_type.into(),
+                });
+            }
+            return Ok(Subscriber {
+                topic: Arc::clone(existing),
+                _type: PhantomData,
+            });
+        }
+        let topic = Arc::new(SubTopic::new::<M>(
+            name.clone(),
+            capacity,
+            self.inner.options.max_message_len,
+        ));
+        subs.insert(name, Arc::clone(&topic));
+        drop(subs);
+        self.inner.wake_registrar();
+        Ok(Subscriber {
+            topic,
+            _type: PhantomData,
+        })
+    }
+
+    /// Sets a parameter now if the master is up, else as soon as it appears.
+    pub fn set_param(&self, key: &str, value: Value) -> Result<(), NodeError> {
+        self.queue_param(key, value, false)
+    }
+
+    /// Sets a parameter unless it already exists (e.g. `robot_description` from our URDF
+    /// when the lab did not load one), now or as soon as the master appears.
+    pub fn set_param_if_absent(&self, key: &str, value: Value) -> Result<(), NodeError> {
+        self.queue_param(key, value, true)
+    }
+
+    fn queue_param(&self, key: &str, value: Value, only_if_absent: bool) -> Result<(), NodeError> {
+        let key = self.inner.names.resolve(key)?;
+        let mut params = lock(&self.inner.params);
+        params.retain(|p| p.key != key);
+        if params.len() >= MAX_PENDING_PARAMS {
+            params.remove(0);
+        }
+        params.push(PendingParam {
+            key,
+            value,
+            only_if_absent,
+        });
+        drop(params);
+        self.inner.wake_registrar();
+        Ok(())
+    }
+
+    /// Reads a parameter from the master now (blocking up to the master timeout).
+    pub fn get_param(&self, key: &str) -> Result<Option<Value>, NodeError> {
+        let key = self.inner.names.resolve(key)?;
+        Ok(self.inner.master.get_param(&key)?)
+    }
+
+    /// Looks a node's XML-RPC URI up on the master.
+    pub fn lookup_node(&self, node: &str) -> Result<String, NodeError> {
+        let node = self.inner.names.resolve(node)?;
+        Ok(self.inner.master.lookup_node(&node)?)
+    }
+
+    /// Resolves a name against this node's namespace and remappings.
+    pub fn resolve(&self, name: &str) -> Result<String, NodeError> {
+        Ok(self.inner.names.resolve(name)?)
+    }
+
+    /// The node's resolved name.
+    pub fn name(&self) -> &str {
+        self.inner.names.node_name()
+    }
+
+    /// The node's XML-RPC URI, as registered with the master.
+    pub fn uri(&self) -> &str {
+        &self.xmlrpc_uri
+    }
+
+    /// Whether the master answered the last probe.
+    pub fn master_connected(&self) -> bool {
+        self.inner.master_up.load(Ordering::Relaxed)
+    }
+
+    /// Whether every advertised and subscribed topic is registered with the master.
+    pub fn registered(&self) -> bool {
+        self.master_connected()
+            && self
+                .inner
+                .publications()
+                .iter()
+                .all(|t| t.registered.load(Ordering::Relaxed))
+            && self
+                .inner
+                .subscriptions()
+                .iter()
+                .all(|t| t.registered.load(Ordering::Relaxed))
+    }
+
+    /// Whether the master or a tool (`rosnode kill`) asked this node to shut down; the
+    /// registrations are already withdrawn then, and the program should exit.
+    pub fn shutdown_requested(&self) -> bool {
+        self.inner.shutdown_requested.load(Ordering::Relaxed)
+    }
+
+    /// Wall-clock ROS time.
+    pub fn now(&self) -> Time {
+        let since = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .unwrap_or_default();
+        Time {
+            sec: since.as_secs() as u32,
+            nsec: since.subsec_nanos(),
+        }
+    }
+
+    /// Publishes a log line on `/rosout` (levels: [`rosgraph_msgs::Log::INFO`] etc.).
+    pub fn log(&self, level: i8, text: &str) {
+        let Some(rosout) = &self.rosout else { return };
+        let topics = self
+            .inner
+            .publications()
+            .iter()
+            .map(|t| t.name.clone())
+            .collect();
+        rosout.publish(&rosgraph_msgs::Log {
+            header: std_msgs::Header {
+                seq: self.log_seq.fetch_add(1, Ordering::Relaxed),
+                stamp: self.now(),
+                frame_id: String::new(),
+            },
+            level,
+            name: self.name().to_string(),
+            msg: text.to_string(),
+            file: String::new(),
+            function: String::new(),
+            line: 0,
+            topics,
+        });
+    }
+
+    /// Unregisters everything from the master (when reachable), closes every connection and
+    /// joins the node's threads. Bounded by the master timeout.
+    pub fn shutdown(mut self) {
+        self.stop_now();
+    }
+
+    fn stop_now(&mut self) {
+        if self.threads.is_empty() {
+            return;
+        }
+        self.inner.shutdown_requested.store(true, Ordering::Relaxed);
+        self.inner.stop.store(true, Ordering::Relaxed);
+        self.inner.wake_registrar();
+        for t in self.threads.drain(..) {
+            let _ = t.join();
+        }
+        self.inner.unregister_all();
+        for t in self.inner.publications() {
+            t.close_all();
+        }
+        for t in self.inner.subscriptions() {
+            t.close_all();
+        }
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        self.stop_now();
+    }
+}
+
+/// The unspecified IPv4 address, for `NodeOptions::bind_ip` when a lab wants every interface.
+pub const BIND_ANY: IpAddr = IpAddr::V4(Ipv4Addr::UNSPECIFIED);
