@@ -10,3 +10,4 @@
 pub mod queue;
 pub mod report;
 pub mod ros1;
+pub mod rt;
