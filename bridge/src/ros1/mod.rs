@@ -17,6 +17,7 @@
 
 pub mod header;
 pub mod http;
+pub mod human_input;
 pub mod master;
 pub mod names;
 pub mod node;
@@ -24,6 +25,8 @@ pub mod publisher;
 pub mod rpc;
 pub mod slave;
 pub mod subscriber;
+pub mod telemetry;
+pub mod tf;
 pub mod xmlrpc;
 
 pub use node::{Node, NodeError, NodeOptions};

@@ -1,0 +1,96 @@
+//! The human inputs a lab feeds serocs from its own skeleton tracker: the right wrist as
+//! `geometry_msgs/PointStamped` and the action label as `std_msgs/Int32`, on topics the lab
+//! remaps (`human/right_wrist:=/skeleton/right_wrist`).
+//!
+//! serocs runs no TF listener, so the wrist must arrive in the configured frame (by default
+//! the robot's `base_link`); a point in another frame, or non-finite, is rejected and counted
+//! rather than silently used in the wrong coordinates.
+
+use super::names::frame_id;
+use super::node::{Node, NodeError};
+use super::subscriber::{Subscriber, SubscriberStats};
+use nalgebra::Vector3;
+use serocs_ros1_msgs::{Time, geometry_msgs::PointStamped, std_msgs::Int32};
+
+/// Default wrist topic (relative, remappable).
+pub const WRIST_TOPIC: &str = "human/right_wrist";
+/// Default action-label topic (relative, remappable).
+pub const ACTION_TOPIC: &str = "human/action";
+/// Received messages buffered per input before the oldest are dropped.
+pub const INPUT_QUEUE: usize = 64;
+
+/// One accepted wrist observation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WristObservation {
+    /// The header stamp of the observation.
+    pub stamp: Time,
+    /// Position in the configured frame, metres.
+    pub position: Vector3<f64>,
+}
+
+/// Subscribers of the human inputs.
+#[derive(Debug)]
+pub struct HumanInput {
+    wrist: Subscriber<PointStamped>,
+    action: Subscriber<Int32>,
+    frame: String,
+    rejected: u64,
+    last_action: Option<u32>,
+}
+
+impl HumanInput {
+    /// Subscribes to the wrist and action topics; the wrist must be in `frame`.
+    pub fn new(
+        node: &Node,
+        wrist_topic: &str,
+        action_topic: &str,
+        frame: &str,
+    ) -> Result<Self, NodeError> {
+        Ok(Self {
+            wrist: node.subscribe(wrist_topic, INPUT_QUEUE)?,
+            action: node.subscribe(action_topic, INPUT_QUEUE)?,
+            frame: frame_id(frame).to_string(),
+            rejected: 0,
+            last_action: None,
+        })
+    }
+
+    /// The next accepted wrist observation, if any (never blocks).
+    pub fn poll_wrist(&mut self) -> Option<WristObservation> {
+        while let Some(msg) = self.wrist.try_recv() {
+            let p = Vector3::new(msg.point.x, msg.point.y, msg.point.z);
+            let frame_ok =
+                frame_id(&msg.header.frame_id) == self.frame || msg.header.frame_id.is_empty();
+            if frame_ok && p.iter().all(|x| x.is_finite()) {
+                return Some(WristObservation {
+                    stamp: msg.header.stamp,
+                    position: p,
+                });
+            }
+            self.rejected += 1;
+            tracing::warn!(frame = %msg.header.frame_id, expected = %self.frame, "wrist observation rejected");
+        }
+        None
+    }
+
+    /// The latest action label received (negative labels are rejected), if any.
+    pub fn poll_action(&mut self) -> Option<u32> {
+        while let Some(msg) = self.action.try_recv() {
+            match u32::try_from(msg.data) {
+                Ok(a) => self.last_action = Some(a),
+                Err(_) => self.rejected += 1,
+            }
+        }
+        self.last_action
+    }
+
+    /// Observations rejected (wrong frame, non-finite, negative label).
+    pub fn rejected(&self) -> u64 {
+        self.rejected
+    }
+
+    /// Subscriber counters of the wrist topic.
+    pub fn wrist_stats(&self) -> SubscriberStats {
+        self.wrist.stats()
+    }
+}

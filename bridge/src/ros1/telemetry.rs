@@ -1,0 +1,628 @@
+//! The one place where serocs' per-tick [`Telemetry`] becomes ROS 1 messages, all of
+//! standard types so stock tools need no serocs package: `joint_states`
+//! (sensor_msgs/JointState), `/diagnostics` (diagnostic_msgs/DiagnosticArray), MarkerArrays
+//! for the human, the prediction and the CFS plan (visualization_msgs), and the human frames
+//! on `/tf`. The robot's link frames come from the caller (forward kinematics lives in
+//! control), as [`FrameTransform`]s.
+//!
+//! The mapping functions are pure (telemetry + stamp in, message out) so they are tested
+//! without a network; [`TelemetryPublisher`] owns the publishers.
+
+use super::node::{Node, NodeError};
+use super::publisher::Publisher;
+use super::tf::{FrameTransform, TfBroadcaster, advance_stamp};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serocs_control::telemetry::{Telemetry, fault};
+use serocs_ros1_msgs::{
+    Duration, Time, diagnostic_msgs as dm, geometry_msgs as gm, sensor_msgs, std_msgs,
+    visualization_msgs as vm,
+};
+
+/// Frame ids and topic names of the telemetry mapping.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TelemetryConfig {
+    /// The robot base frame every position in telemetry is expressed in.
+    pub base_frame: String,
+    /// Child frame of the observed (raw) right wrist.
+    pub wrist_frame: String,
+    /// Child frame of the filtered right wrist.
+    pub wrist_filtered_frame: String,
+    /// Child frame of the elbow (when tracked).
+    pub elbow_frame: String,
+    /// `hardware_id` in diagnostics.
+    pub hardware_id: String,
+    /// Topic of the joint states (relative: follows `__ns`).
+    pub joint_states_topic: String,
+    /// Topic of the human markers.
+    pub human_markers_topic: String,
+    /// Topic of the prediction markers.
+    pub prediction_markers_topic: String,
+    /// Topic of the plan markers.
+    pub plan_markers_topic: String,
+}
+
+impl Default for TelemetryConfig {
+    fn default() -> Self {
+        Self {
+            base_frame: "base_link".into(),
+            wrist_frame: "human_right_wrist".into(),
+            wrist_filtered_frame: "human_right_wrist_filtered".into(),
+            elbow_frame: "human_right_elbow".into(),
+            hardware_id: "fanuc_lrmate200id7l".into(),
+            joint_states_topic: "joint_states".into(),
+            human_markers_topic: "~human_markers".into(),
+            prediction_markers_topic: "~prediction_markers".into(),
+            plan_markers_topic: "~plan_markers".into(),
+        }
+    }
+}
+
+fn point(v: &Vector3<f64>) -> gm::Point {
+    gm::Point {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+fn header(stamp: Time, frame: &str) -> std_msgs::Header {
+    std_msgs::Header {
+        seq: 0,
+        stamp,
+        frame_id: frame.to_string(),
+    }
+}
+
+fn color(r: f32, g: f32, b: f32, a: f32) -> std_msgs::ColorRGBA {
+    std_msgs::ColorRGBA { r, g, b, a }
+}
+
+fn marker(stamp: Time, frame: &str, ns: &str, id: i32, kind: u8) -> vm::Marker {
+    let mut m = vm::Marker {
+        header: header(stamp, frame),
+        ns: ns.to_string(),
+        id,
+        type_: i32::from(kind),
+        action: i32::from(vm::Marker::ADD),
+        ..Default::default()
+    };
+    m.pose.orientation.w = 1.0;
+    // Markers outlive one tick by a little so a stalled serocs clears them from rviz.
+    m.lifetime = Duration { sec: 1, nsec: 0 };
+    m
+}
+
+fn delete_all(stamp: Time, frame: &str, ns: &str) -> vm::Marker {
+    let mut m = marker(stamp, frame, ns, 0, vm::Marker::SPHERE);
+    m.action = i32::from(vm::Marker::DELETEALL);
+    m
+}
+
+fn sphere(
+    stamp: Time,
+    frame: &str,
+    ns: &str,
+    id: i32,
+    at: &Vector3<f64>,
+    diameter: f64,
+    c: std_msgs::ColorRGBA,
+) -> vm::Marker {
+    let mut m = marker(stamp, frame, ns, id, vm::Marker::SPHERE);
+    m.pose.position = point(at);
+    m.scale = gm::Vector3 {
+        x: diameter,
+        y: diameter,
+        z: diameter,
+    };
+    m.color = c;
+    m
+}
+
+fn finite(v: &Vector3<f64>) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// `sensor_msgs/JointState` of the measured joints, URDF names and order.
+pub fn joint_state(stamp: Time, t: &Telemetry) -> sensor_msgs::JointState {
+    sensor_msgs::JointState {
+        header: header(stamp, ""),
+        name: t.robot.joint_names.iter().map(|n| n.to_string()).collect(),
+        position: t.robot.q.to_vec(),
+        velocity: t.robot.qd.to_vec(),
+        effort: Vec::new(),
+    }
+}
+
+/// The human: observed wrist (red), filtered wrist (orange), elbow and forearm when tracked,
+/// and the action label as text. Empty (a DELETEALL only) until the human is tracked.
+pub fn human_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::MarkerArray {
+    let f = cfg.base_frame.as_str();
+    let ns = "serocs_human";
+    let mut markers = vec![delete_all(stamp, f, ns)];
+    let h = &t.human;
+    if !h.tracked || !finite(&h.wrist_raw) {
+        return vm::MarkerArray { markers };
+    }
+    markers.push(sphere(
+        stamp,
+        f,
+        ns,
+        1,
+        &h.wrist_raw,
+        0.08,
+        color(0.9, 0.1, 0.1, 0.9),
+    ));
+    if let Some(w) = h.wrist_filtered.filter(finite) {
+        markers.push(sphere(
+            stamp,
+            f,
+            ns,
+            2,
+            &w,
+            0.06,
+            color(1.0, 0.55, 0.0, 0.9),
+        ));
+    }
+    if let Some(e) = h.elbow.filter(finite) {
+        markers.push(sphere(stamp, f, ns, 3, &e, 0.07, color(0.9, 0.1, 0.1, 0.6)));
+        let mut arm = marker(stamp, f, ns, 4, vm::Marker::LINE_LIST);
+        arm.scale.x = 0.03;
+        arm.color = color(0.9, 0.1, 0.1, 0.6);
+        arm.points = vec![point(&e), point(&h.wrist_raw)];
+        markers.push(arm);
+    }
+    let mut label = marker(stamp, f, ns, 5, vm::Marker::TEXT_VIEW_FACING);
+    label.pose.position = point(&(h.wrist_raw + Vector3::new(0.0, 0.0, 0.12)));
+    label.scale.z = 0.05;
+    label.color = color(1.0, 1.0, 1.0, 1.0);
+    label.text = format!("action {}", h.action);
+    markers.push(label);
+    vm::MarkerArray { markers }
+}
+
+/// The predicted wrist trajectory: a LINE_STRIP from the filtered wrist through every
+/// predicted step, and one SPHERE per step whose diameter is twice that step's standard
+/// deviation (at least 2 cm, so a model without uncertainty still shows its points).
+pub fn prediction_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::MarkerArray {
+    let f = cfg.base_frame.as_str();
+    let ns = "serocs_prediction";
+    let mut markers = vec![delete_all(stamp, f, ns)];
+    let p = &t.prediction;
+    let n = p.horizon.min(p.points.len());
+    if !p.valid || n == 0 {
+        return vm::MarkerArray { markers };
+    }
+    let mut line = marker(stamp, f, ns, 0, vm::Marker::LINE_STRIP);
+    line.scale.x = 0.01;
+    line.color = color(0.2, 0.4, 1.0, 0.9);
+    if let Some(w) = t.human.wrist_filtered.filter(finite) {
+        line.points.push(point(&w));
+    }
+    for (k, (at, sd)) in p.points[..n].iter().zip(&p.std_dev[..n]).enumerate() {
+        if !finite(at) {
+            continue;
+        }
+        line.points.push(point(at));
+        let diameter = if sd.is_finite() {
+            (2.0 * sd).max(0.02)
+        } else {
+            0.02
+        };
+        let fade = 1.0 - 0.6 * (k as f32) / (n as f32);
+        markers.push(sphere(
+            stamp,
+            f,
+            ns,
+            1 + k as i32,
+            at,
+            diameter,
+            color(0.2, 0.4, 1.0, 0.5 * fade),
+        ));
+    }
+    if line.points.len() >= 2 {
+        markers.push(line);
+    }
+    vm::MarkerArray { markers }
+}
+
+/// The CFS plan as the flange path: a LINE_STRIP and a SPHERE_LIST of its points.
+pub fn plan_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::MarkerArray {
+    let f = cfg.base_frame.as_str();
+    let ns = "serocs_plan";
+    let mut markers = vec![delete_all(stamp, f, ns)];
+    let n = t.plan.len.min(t.plan.flange.len());
+    let points: Vec<gm::Point> = t.plan.flange[..n]
+        .iter()
+        .filter(|v| finite(v))
+        .map(point)
+        .collect();
+    if points.len() >= 2 {
+        let mut line = marker(stamp, f, ns, 0, vm::Marker::LINE_STRIP);
+        line.scale.x = 0.008;
+        line.color = color(0.1, 0.8, 0.2, 0.9);
+        line.points = points.clone();
+        markers.push(line);
+    }
+    if !points.is_empty() {
+        let mut dots = marker(stamp, f, ns, 1, vm::Marker::SPHERE_LIST);
+        dots.scale = gm::Vector3 {
+            x: 0.015,
+            y: 0.015,
+            z: 0.015,
+        };
+        dots.color = color(0.1, 0.8, 0.2, 0.9);
+        dots.points = points;
+        markers.push(dots);
+    }
+    vm::MarkerArray { markers }
+}
+
+fn kv(key: &str, value: impl std::fmt::Display) -> dm::KeyValue {
+    dm::KeyValue {
+        key: key.to_string(),
+        value: value.to_string(),
+    }
+}
+
+fn status(
+    level: i8,
+    name: &str,
+    message: &str,
+    hw: &str,
+    values: Vec<dm::KeyValue>,
+) -> dm::DiagnosticStatus {
+    dm::DiagnosticStatus {
+        level,
+        name: format!("serocs: {name}"),
+        message: message.to_string(),
+        hardware_id: hw.to_string(),
+        values,
+    }
+}
+
+/// `/diagnostics`: safety (index, minimum distance, interventions), human tracking,
+/// prediction, controller link health, loop timing, plan and faults, one status each.
+/// `ros_master_up` is this node's own view of the master.
+pub fn diagnostics(
+    stamp: Time,
+    cfg: &TelemetryConfig,
+    t: &Telemetry,
+    ros_master_up: bool,
+) -> dm::DiagnosticArray {
+    use dm::DiagnosticStatus as S;
+    let hw = cfg.hardware_id.as_str();
+    let s = &t.safety;
+    let (level, msg) = if s.fallback {
+        (S::ERROR, "no feasible command: fallback")
+    } else if s.intervened {
+        (S::WARN, "safety controller intervened")
+    } else {
+        (S::OK, "nominal")
+    };
+    let safety = status(
+        level,
+        "safety",
+        msg,
+        hw,
+        vec![
+            kv("safety_index_max", s.phi_max),
+            kv("min_distance_m", s.min_distance),
+            kv("active_constraints", s.active_constraints),
+            kv("intervened", s.intervened),
+            kv("fallback", s.fallback),
+            kv("interventions_total", s.interventions),
+            kv("closest_link", s.closest_link),
+        ],
+    );
+    let h = &t.human;
+    let (level, msg) = if t.faults.is_active(fault::HUMAN_LOST) {
+        (S::ERROR, "human lost: robot stopped")
+    } else if t.faults.is_active(fault::HUMAN_STALE) || !h.tracked {
+        (S::WARN, "human tracking stale")
+    } else {
+        (S::OK, "tracking")
+    };
+    let human = status(
+        level,
+        "human tracking",
+        msg,
+        hw,
+        vec![
+            kv("tracked", h.tracked),
+            kv("age_s", h.age),
+            kv("action", h.action),
+            kv("margin_m", h.margin),
+            kv("observations", h.observations),
+            kv("rejected", h.rejected),
+        ],
+    );
+    let p = &t.prediction;
+    let prediction = status(
+        if t.faults.is_active(fault::PREDICTION_INVALID) {
+            S::WARN
+        } else {
+            S::OK
+        },
+        "prediction",
+        p.predictor,
+        hw,
+        vec![
+            kv("predictor", p.predictor),
+            kv("valid", p.valid),
+            kv("horizon", p.horizon),
+            kv("step_s", p.step),
+            kv(
+                "realised_error_m",
+                p.realised_error
+                    .map_or("n/a".to_string(), |e| e.to_string()),
+            ),
+        ],
+    );
+    let l = &t.link;
+    let link = status(
+        if l.connected { S::OK } else { S::ERROR },
+        "controller link",
+        if l.connected {
+            "connected"
+        } else {
+            "disconnected"
+        },
+        hw,
+        vec![
+            kv("connected", l.connected),
+            kv("motion_possible", l.motion_possible),
+            kv("state_age_s", l.state_age),
+            kv("points_acked", l.points_acked),
+            kv("ack_timeouts", l.ack_timeouts),
+            kv("points_rejected", l.points_rejected),
+            kv("reconnects", l.reconnects),
+            kv("ros_master_up", ros_master_up),
+        ],
+    );
+    let tm = &t.timing;
+    let timing = status(
+        if t.faults.is_active(fault::DEADLINE_MISSED) {
+            S::WARN
+        } else {
+            S::OK
+        },
+        "control loop",
+        "timing",
+        hw,
+        vec![
+            kv("period_s", tm.period),
+            kv("compute_s", tm.compute),
+            kv("jitter_s", tm.jitter),
+            kv("deadline_misses", tm.deadline_misses),
+            kv("tick", t.tick),
+        ],
+    );
+    let pl = &t.plan;
+    let plan = status(
+        if pl.converged || pl.len == 0 {
+            S::OK
+        } else {
+            S::WARN
+        },
+        "plan",
+        if pl.converged {
+            "converged"
+        } else {
+            "not converged"
+        },
+        hw,
+        vec![
+            kv("revision", pl.revision),
+            kv("points", pl.len),
+            kv("converged", pl.converged),
+            kv("iterations", pl.iterations),
+            kv("cost", pl.cost),
+            kv("replans", pl.replans),
+        ],
+    );
+    let active: Vec<&str> = t.faults.active_names().collect();
+    let mut values = vec![kv("active", active.join(","))];
+    for (name, count) in fault::NAMES.iter().zip(t.faults.raised) {
+        values.push(kv(name, count));
+    }
+    let faults = status(
+        if active.is_empty() { S::OK } else { S::WARN },
+        "faults",
+        if active.is_empty() { "none" } else { "active" },
+        hw,
+        values,
+    );
+    dm::DiagnosticArray {
+        header: header(stamp, ""),
+        status: vec![safety, human, prediction, link, timing, plan, faults],
+    }
+}
+
+/// The human frames for `/tf` (identity rotation, base frame parent), when tracked.
+pub fn human_transforms(cfg: &TelemetryConfig, t: &Telemetry) -> Vec<FrameTransform> {
+    let at = |v: &Vector3<f64>| {
+        Isometry3::from_parts(Translation3::from(*v), UnitQuaternion::identity())
+    };
+    let mut out = Vec::new();
+    if !t.human.tracked {
+        return out;
+    }
+    out.push(FrameTransform::new(
+        &cfg.base_frame,
+        &cfg.wrist_frame,
+        at(&t.human.wrist_raw),
+    ));
+    if let Some(w) = t.human.wrist_filtered {
+        out.push(FrameTransform::new(
+            &cfg.base_frame,
+            &cfg.wrist_filtered_frame,
+            at(&w),
+        ));
+    }
+    if let Some(e) = t.human.elbow {
+        out.push(FrameTransform::new(
+            &cfg.base_frame,
+            &cfg.elbow_frame,
+            at(&e),
+        ));
+    }
+    out.retain(|f| f.pose.translation.vector.iter().all(|x| x.is_finite()));
+    out
+}
+
+/// All serocs telemetry publishers of one node.
+#[derive(Debug)]
+pub struct TelemetryPublisher {
+    cfg: TelemetryConfig,
+    joints: Publisher<sensor_msgs::JointState>,
+    diagnostics: Publisher<dm::DiagnosticArray>,
+    human: Publisher<vm::MarkerArray>,
+    prediction: Publisher<vm::MarkerArray>,
+    plan: Publisher<vm::MarkerArray>,
+    tf: TfBroadcaster,
+    last_stamp: Option<Time>,
+    seq: u32,
+}
+
+impl TelemetryPublisher {
+    /// Advertises every telemetry topic on `node` and latches the static frames.
+    pub fn new(
+        node: &Node,
+        cfg: TelemetryConfig,
+        static_frames: &[FrameTransform],
+    ) -> Result<Self, NodeError> {
+        let mut tf = TfBroadcaster::new(node)?;
+        tf.send_static(node.now(), static_frames);
+        Ok(Self {
+            joints: node.advertise(&cfg.joint_states_topic, false)?,
+            diagnostics: node.advertise("/diagnostics", false)?,
+            human: node.advertise(&cfg.human_markers_topic, false)?,
+            prediction: node.advertise(&cfg.prediction_markers_topic, false)?,
+            plan: node.advertise(&cfg.plan_markers_topic, false)?,
+            tf,
+            cfg,
+            last_stamp: None,
+            seq: 0,
+        })
+    }
+
+    /// Publishes one tick: joint states, link + human frames, markers, diagnostics.
+    /// `stamp` is advanced past the previous one if needed (stamps strictly increase).
+    /// Never blocks; allocates the messages (run it off the control thread).
+    pub fn publish(
+        &mut self,
+        stamp: Time,
+        t: &Telemetry,
+        link_frames: &[FrameTransform],
+        ros_master_up: bool,
+    ) {
+        let stamp = advance_stamp(self.last_stamp, stamp);
+        self.last_stamp = Some(stamp);
+        self.seq = self.seq.wrapping_add(1);
+        let mut js = joint_state(stamp, t);
+        js.header.seq = self.seq;
+        self.joints.publish(&js);
+        let mut frames = link_frames.to_vec();
+        frames.extend(human_transforms(&self.cfg, t));
+        self.tf.send(stamp, &frames);
+        self.human.publish(&human_markers(stamp, &self.cfg, t));
+        self.prediction
+            .publish(&prediction_markers(stamp, &self.cfg, t));
+        self.plan.publish(&plan_markers(stamp, &self.cfg, t));
+        self.diagnostics
+            .publish(&diagnostics(stamp, &self.cfg, t, ros_master_up));
+    }
+
+    /// Replaces or adds static frames (republished together, latched).
+    pub fn send_static(&mut self, stamp: Time, frames: &[FrameTransform]) {
+        self.tf.send_static(stamp, frames);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const NAMES: [&str; 6] = [
+        "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+    ];
+
+    fn sample() -> Telemetry {
+        let mut t = Telemetry::empty(NAMES, "lr");
+        t.human.tracked = true;
+        t.human.wrist_raw = Vector3::new(0.8, -0.1, 0.3);
+        t.human.wrist_filtered = Some(Vector3::new(0.79, -0.1, 0.3));
+        t.human.action = 2;
+        t.prediction.valid = true;
+        t.prediction.horizon = 3;
+        for k in 0..3 {
+            t.prediction.points[k] = Vector3::new(0.78 - 0.01 * k as f64, -0.1, 0.3);
+            t.prediction.std_dev[k] = 0.02 * (k + 1) as f64;
+        }
+        t.plan.len = 4;
+        for k in 0..4 {
+            t.plan.flange[k] = Vector3::new(0.5, 0.1 * k as f64, 0.2);
+        }
+        t.robot.q = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
+        t.safety.phi_max = 0.3;
+        t.safety.min_distance = 0.25;
+        t.safety.intervened = true;
+        t
+    }
+
+    #[test]
+    fn prediction_spheres_grow_with_uncertainty_and_the_line_joins_them() {
+        let t = sample();
+        let m = prediction_markers(Time::default(), &TelemetryConfig::default(), &t).markers;
+        assert_eq!(m[0].action, i32::from(vm::Marker::DELETEALL));
+        let spheres: Vec<f64> = m
+            .iter()
+            .filter(|m| {
+                m.type_ == i32::from(vm::Marker::SPHERE) && m.action == i32::from(vm::Marker::ADD)
+            })
+            .map(|m| m.scale.x)
+            .collect();
+        assert_eq!(spheres.len(), 3);
+        for (got, want) in spheres.iter().zip([0.04, 0.08, 0.12]) {
+            assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        }
+        let line = m
+            .iter()
+            .find(|m| m.type_ == i32::from(vm::Marker::LINE_STRIP))
+            .unwrap();
+        assert_eq!(line.points.len(), 4, "filtered wrist + 3 steps");
+        assert!(line.scale.x > 0.0 && m.iter().all(|m| m.pose.orientation.w == 1.0));
+    }
+
+    #[test]
+    fn joint_state_uses_urdf_names_and_diagnostics_carry_safety() {
+        let t = sample();
+        let js = joint_state(Time { sec: 1, nsec: 0 }, &t);
+        assert_eq!(js.name, NAMES);
+        assert_eq!(js.position.len(), js.name.len());
+        let d = diagnostics(Time::default(), &TelemetryConfig::default(), &t, true);
+        let safety = &d.status[0];
+        assert_eq!(safety.level, dm::DiagnosticStatus::WARN);
+        assert!(
+            safety
+                .values
+                .iter()
+                .any(|kv| kv.key == "min_distance_m" && kv.value == "0.25")
+        );
+        assert!(
+            safety
+                .values
+                .iter()
+                .any(|kv| kv.key == "safety_index_max" && kv.value == "0.3")
+        );
+    }
+
+    #[test]
+    fn untracked_human_gives_no_frames_and_only_a_delete_all() {
+        let t = Telemetry::empty(NAMES, "none");
+        let cfg = TelemetryConfig::default();
+        assert!(human_transforms(&cfg, &t).is_empty());
+        assert_eq!(human_markers(Time::default(), &cfg, &t).markers.len(), 1);
+        assert_eq!(plan_markers(Time::default(), &cfg, &t).markers.len(), 1);
+    }
+}
