@@ -10,7 +10,8 @@
 use super::names::frame_id;
 use super::node::{Node, NodeError};
 use super::publisher::Publisher;
-use nalgebra::Isometry3;
+/// The geometry types of this API (nalgebra), re-exported so callers need no version match.
+pub use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serocs_ros1_msgs::{Time, geometry_msgs, std_msgs, tf2_msgs::TFMessage};
 use std::collections::BTreeMap;
 
