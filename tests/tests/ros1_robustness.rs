@@ -226,3 +226,57 @@ fn robot_description_present_is_kept_and_rosnode_kill_unregisters() {
         std::thread::sleep(Duration::from_millis(200));
     }
 }
+
+#[test]
+fn slave_api_answers_pythons_xmlrpc_client_like_rospy_does() {
+    let Some(python) = serocs_tests::require_peer(PYTHON) else {
+        return;
+    };
+    // No master needed: the slave API answers on its own.
+    let node = Node::start(NodeOptions::loopback(
+        &format!("http://127.0.0.1:{}/", free_port()),
+        "serocs_api",
+    ))
+    .unwrap();
+    let _p = node
+        .advertise::<std_msgs::String>("/hrc/api", false)
+        .unwrap();
+    let probe = r#"
+import sys, xmlrpc.client
+s = xmlrpc.client.ServerProxy(sys.argv[1])
+try:
+    s.fooBar("/probe"); print("NOFAULT")
+except xmlrpc.client.Fault as f:
+    print("FAULT", f.faultCode, f.faultString)
+print("UNKNOWN", s.requestTopic("/probe", "/nope", [["TCPROS"]]))
+print("UDPROS", s.requestTopic("/probe", "/hrc/api", [["UDPROS"]]))
+print("TCPROS", s.requestTopic("/probe", "/hrc/api", [["TCPROS"]]))
+print("PUBS", s.getPublications("/probe"))
+print("STATS", s.getBusStats("/probe"))
+print("PID", s.getPid("/probe"))
+print("MASTER", s.getMasterUri("/probe"))
+"#;
+    let mut cmd = std::process::Command::new(python);
+    cmd.args(["-c", probe, node.uri()]);
+    let out = text(&run_bounded(cmd, Duration::from_secs(20)));
+    assert!(
+        out.contains("FAULT -1 fooBar: unknown method name"),
+        "{out}"
+    );
+    assert!(
+        out.contains("UNKNOWN [-1, 'Not a publisher of [/nope]', []]"),
+        "{out}"
+    );
+    assert!(
+        out.contains("UDPROS [0, 'no supported protocol implementations', []]"),
+        "{out}"
+    );
+    assert!(out.contains("TCPROS [1, 'ready on 127.0.0.1:"), "{out}");
+    assert!(out.contains("['/hrc/api', 'std_msgs/String']"), "{out}");
+    assert!(out.contains("STATS [1, '', [[['/hrc/api', 0, []]"), "{out}");
+    assert!(
+        out.contains(&format!("PID [1, '', {}]", std::process::id())),
+        "{out}"
+    );
+    assert!(out.contains("MASTER [1, 'http://127.0.0.1:"), "{out}");
+}
