@@ -60,7 +60,10 @@ fn a_stopped_subscriber_does_not_delay_the_others() {
     let Some(master) = Master::start() else {
         return;
     };
-    let node = master.node("serocs_load");
+    // Room for the live subscriber to lag on a loaded machine; the stopped one still overflows.
+    let mut options = NodeOptions::loopback(&master.uri(), "serocs_load");
+    options.publisher_queue = 256;
+    let node = Node::start(options).unwrap();
     let load = node
         .advertise::<std_msgs::String>("/hrc/load", false)
         .unwrap();

@@ -154,11 +154,14 @@ fn rospy_receives_every_message_type_and_tf2_finds_the_tool_frame() {
         .split_whitespace()
         .map(|x| x.parse().unwrap())
         .collect();
-    // x ≈ 0.1 + 0.4·cos(yaw), yaw small; y ≈ 0.2 + 0.4·sin(yaw); z = 0.33 + 0.2.
-    assert!(
-        (v[0] - 0.5).abs() < 0.01 && (v[1] - 0.2).abs() < 0.05 && (v[2] - 0.53).abs() < 1e-6,
-        "{ok}"
-    );
+    // tool0 = world→base_link (0.1, 0.2, 0) ∘ Rz(yaw)·(0, 0, 0.33) ∘ (0.4, 0, 0.2); the yaw
+    // is whatever tick tf2 used, read back from its quaternion (a rotation about z only).
+    let yaw = 2.0 * v[5].atan2(v[6]);
+    assert!(v[3].abs() < 1e-6 && v[4].abs() < 1e-6, "{ok}");
+    let want = [0.1 + 0.4 * yaw.cos(), 0.2 + 0.4 * yaw.sin(), 0.53];
+    for (got, want) in v[..3].iter().zip(want) {
+        assert!((got - want).abs() < 1e-5, "{ok}: expected {want}");
+    }
 
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     publisher.join().unwrap();
@@ -209,6 +212,16 @@ fn late_subscriber_gets_the_latched_tf_static() {
         out.contains("OK 0.000000 0.000000 2.000000 0.000000 0.000000 0.000000 1.000000"),
         "{out}"
     );
+    // Both subscribers exited; their connections must be released although nothing more is
+    // ever published on /tf_static (the per-topic connection limit would fill up otherwise).
+    let handle = node
+        .advertise::<msgs::tf2_msgs::TFMessage>("/tf_static", true)
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while handle.subscriber_count() > 0 {
+        assert!(Instant::now() < deadline, "closed subscribers still held");
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }
 
 #[test]

@@ -175,6 +175,11 @@ impl PubTopic {
 fn write_loop(conn: &PubConn, mut stream: &TcpStream, stop: &AtomicBool) -> std::io::Result<()> {
     while !stop.load(Ordering::Relaxed) && !conn.queue.is_closed() {
         let Some(frame) = conn.queue.pop_timeout(Duration::from_millis(200)) else {
+            // Idle (e.g. a latched topic published once): notice subscribers that left, so
+            // their slots free up without waiting for the next write to fail.
+            if peer_closed(stream) {
+                return Ok(());
+            }
             continue;
         };
         stream.write_all(&frame)?;
@@ -183,6 +188,22 @@ fn write_loop(conn: &PubConn, mut stream: &TcpStream, stop: &AtomicBool) -> std:
         conn.msgs_sent.fetch_add(1, Ordering::Relaxed);
     }
     Ok(())
+}
+
+/// Whether the subscriber closed its end. Subscribers send nothing after their header, so a
+/// zero-length peek means EOF; pending bytes (never expected) are left alone.
+fn peer_closed(stream: &TcpStream) -> bool {
+    if stream.set_nonblocking(true).is_err() {
+        return true;
+    }
+    let mut byte = [0u8; 1];
+    let closed = match stream.peek(&mut byte) {
+        Ok(0) => true,
+        Ok(_) => false,
+        Err(e) => e.kind() != std::io::ErrorKind::WouldBlock,
+    };
+    let _ = stream.set_nonblocking(false);
+    closed
 }
 
 /// Checks a subscriber's connection header against our topic (roscpp `validateHeader`,
