@@ -283,3 +283,56 @@ print("MASTER", s.getMasterUri("/probe"))
     );
     assert!(out.contains("MASTER [1, 'http://127.0.0.1:"), "{out}");
 }
+
+#[test]
+fn subscriber_follows_publisher_update_to_a_restarted_publisher() {
+    let Some(master) = Master::start() else {
+        return;
+    };
+    let node = master.node("serocs_re");
+    let sub = node.subscribe::<std_msgs::String>("/hrc/re", 64).unwrap();
+    wait_registered(&node);
+    let start_pub = |text: &str| {
+        let mut c = master.command("/usr/bin/rostopic");
+        c.args([
+            "pub",
+            "-r",
+            "10",
+            "/hrc/re",
+            "std_msgs/String",
+            &format!("data: {text}"),
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null());
+        c.spawn().unwrap()
+    };
+    let wait_for = |want: &str| {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        loop {
+            if let Some(m) = sub.recv_timeout(Duration::from_millis(100))
+                && m.data == want
+            {
+                return;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "never received {want:?}: {:?}",
+                sub.stats()
+            );
+        }
+    };
+    let mut first = start_pub("first");
+    wait_for("first");
+    // SIGKILL: the dead publisher stays registered, so its stale URI stays in every
+    // publisherUpdate and our link to it keeps failing and retrying with backoff.
+    first.kill().unwrap();
+    first.wait().unwrap();
+    let mut second = start_pub("second");
+    wait_for("second");
+    terminate(&mut second);
+    assert!(
+        sub.stats().link_errors > 0,
+        "the stale publisher's link should have failed: {:?}",
+        sub.stats()
+    );
+}

@@ -684,3 +684,36 @@ impl Drop for Node {
 
 /// The unspecified IPv4 address, for `NodeOptions::bind_ip` when a lab wants every interface.
 pub const BIND_ANY: IpAddr = IpAddr::V4(Ipv4Addr::UNSPECIFIED);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn binds_the_advertised_address_not_every_interface() {
+        let mut o = NodeOptions::loopback("http://127.0.0.1:1/", "n");
+        assert_eq!(bind_address(&o).unwrap(), IpAddr::V4(Ipv4Addr::LOCALHOST));
+        o.advertised_host = "localhost".into();
+        assert!(bind_address(&o).unwrap().is_loopback());
+        o.bind_ip = Some(BIND_ANY);
+        assert_eq!(bind_address(&o).unwrap(), BIND_ANY);
+    }
+
+    #[test]
+    fn options_follow_ros_arguments() {
+        let args = [
+            "serocs",
+            "__name:=cell2",
+            "__ns:=/lab",
+            "__master:=http://m:1",
+            "__ip:=10.0.0.5",
+            "a:=b",
+        ];
+        let o = NodeOptions::from_env("serocs", &args);
+        assert_eq!(o.name, "cell2");
+        assert_eq!(o.namespace, "/lab");
+        assert_eq!(o.master_uri, "http://m:1");
+        assert_eq!(o.advertised_host, "10.0.0.5");
+        assert_eq!(o.remaps, vec![("a".to_string(), "b".to_string())]);
+    }
+}
