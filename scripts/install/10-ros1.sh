@@ -8,4 +8,4 @@ apt_need \
     python3-tf2-msgs python3-rosgraph-msgs python3-diagnostic-msgs \
     ros-std-msgs ros-geometry-msgs ros-sensor-msgs ros-visualization-msgs ros-tf2-msgs \
     ros-rosgraph-msgs ros-diagnostic-msgs \
-    tf2-tools python3-tf2-ros
+    tf2-tools python3-tf2-ros tf-tools
