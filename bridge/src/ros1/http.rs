@@ -8,8 +8,11 @@ use std::io::{self, BufRead, Write};
 
 /// Longest request/status line plus headers accepted.
 pub const MAX_HEAD: usize = 16 * 1024;
-/// Largest body accepted (a `robot_description` URDF is well below this).
+/// Largest response body accepted from a master (a `robot_description` URDF is well below).
 pub const MAX_BODY: usize = 32 * 1024 * 1024;
+/// Largest request body the node's own server accepts: the slave API carries topic names and
+/// URI lists only, so a bigger request is hostile and is refused before allocating.
+pub const MAX_REQUEST_BODY: usize = 1024 * 1024;
 
 /// Why an HTTP message was rejected.
 #[derive(Debug, thiserror::Error)]
@@ -26,7 +29,7 @@ pub enum HttpError {
     /// No `Content-Length`.
     #[error("no Content-Length header")]
     NoLength,
-    /// `Content-Length` over [`MAX_BODY`] or not a number.
+    /// `Content-Length` over the limit or not a number.
     #[error("bad Content-Length {0:?}")]
     BadLength(String),
     /// The first line is not HTTP.
@@ -76,8 +79,14 @@ fn read_line_bounded(r: &mut impl BufRead, budget: &mut usize) -> Result<String,
     }
 }
 
-/// Reads one HTTP message (request or response) with a `Content-Length` body.
+/// Reads one HTTP message (request or response) with a `Content-Length` body of at most
+/// [`MAX_BODY`] bytes.
 pub fn read_message(r: &mut impl BufRead) -> Result<Message, HttpError> {
+    read_message_limited(r, MAX_BODY)
+}
+
+/// Reads one HTTP message whose body is at most `max_body` bytes.
+pub fn read_message_limited(r: &mut impl BufRead, max_body: usize) -> Result<Message, HttpError> {
     let mut budget = MAX_HEAD;
     let mut start_line = read_line_bounded(r, &mut budget)?;
     while start_line.is_empty() {
@@ -105,7 +114,7 @@ pub fn read_message(r: &mut impl BufRead) -> Result<Message, HttpError> {
             let n: usize = value
                 .parse()
                 .map_err(|_| HttpError::BadLength(value.into()))?;
-            if n > MAX_BODY {
+            if n > max_body {
                 return Err(HttpError::BadLength(value.into()));
             }
             length = Some(n);
@@ -200,6 +209,11 @@ mod tests {
         let raw = b"POST / HTTP/1.1\r\nContent-Length: 999999999999\r\n\r\n";
         assert!(matches!(
             read_message(&mut io::BufReader::new(&raw[..])),
+            Err(HttpError::BadLength(_))
+        ));
+        let raw = b"POST / HTTP/1.1\r\nContent-Length: 2000000\r\n\r\n";
+        assert!(matches!(
+            read_message_limited(&mut io::BufReader::new(&raw[..]), MAX_REQUEST_BODY),
             Err(HttpError::BadLength(_))
         ));
         let long = vec![b'a'; MAX_HEAD + 10];

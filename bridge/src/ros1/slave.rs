@@ -258,7 +258,7 @@ fn serve_connection(stream: TcpStream, inner: &Inner) {
     let _ = stream.set_nodelay(true);
     let mut reader = BufReader::new(&stream);
     loop {
-        let request = match http::read_message(&mut reader) {
+        let request = match http::read_message_limited(&mut reader, http::MAX_REQUEST_BODY) {
             Ok(r) => r,
             Err(http::HttpError::Closed) => return,
             Err(e) => {
