@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
+#[allow(unused_imports)]
 pub use serocs_bridge::ros1::msgs;
 pub use serocs_bridge::ros1::{Node, NodeOptions};
 
