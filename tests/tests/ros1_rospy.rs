@@ -276,3 +276,67 @@ fn rostopic_pub_reaches_the_human_input() {
     assert_eq!(action, Some(2));
     assert_eq!(input.rejected(), 0);
 }
+
+#[test]
+fn bridge_thread_publishes_pushed_telemetry_and_forwards_the_human() {
+    use serocs_bridge::ros1::bridge_thread::MAX_LINK_FRAMES;
+    use serocs_bridge::ros1::{Ros1Bridge, Ros1BridgeConfig, TelemetryFrame};
+    let Some(master) = Master::start() else {
+        return;
+    };
+    let mut cfg = Ros1BridgeConfig::new(NodeOptions::loopback(&master.uri(), "serocs_bridge"));
+    cfg.link_frames = vec![
+        ("base_link".into(), "link_1".into()),
+        ("link_1".into(), "tool0".into()),
+    ];
+    cfg.robot_description = Some("<robot name=\"smoke\"/>".into());
+    let bridge = Ros1Bridge::start(cfg).unwrap();
+    wait_registered(bridge.node());
+    let sender = bridge.telemetry_sender();
+    let _t = Ticker::start(Duration::from_millis(20), move |i| {
+        let mut link_poses = [Isometry3::identity(); MAX_LINK_FRAMES];
+        link_poses[0] = Isometry3::translation(0.0, 0.0, 0.33);
+        link_poses[1] = Isometry3::translation(0.4, 0.0, 0.2);
+        sender.push(TelemetryFrame {
+            telemetry: telemetry(i),
+            link_poses,
+            link_count: 2,
+        });
+    });
+    let mut cmd = master.command(PYTHON);
+    cmd.arg(script("ros1_tf2_lookup.py"))
+        .args(["base_link", "tool0", "10"]);
+    let out = text(&run_bounded(cmd, Duration::from_secs(30)));
+    assert!(
+        out.contains("OK 0.400000 0.000000 0.530000 0.000000 0.000000 0.000000 1.000000"),
+        "{out}"
+    );
+
+    let mut pub_wrist = master.command("/usr/bin/rostopic");
+    pub_wrist
+        .args([
+            "pub",
+            "-r",
+            "10",
+            "/human/right_wrist",
+            "geometry_msgs/PointStamped",
+            "{header: {frame_id: base_link}, point: {x: 0.6, y: 0.1, z: 0.2}}",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    let mut child = pub_wrist.spawn().unwrap();
+    let human = bridge.human_receiver();
+    let sample = human.pop_timeout(Duration::from_secs(20));
+    terminate(&mut child);
+    assert_eq!(
+        sample.expect("a human sample").wrist,
+        Vector3::new(0.6, 0.1, 0.2)
+    );
+    let desc = master.run(
+        "/usr/bin/rosparam",
+        &["get", "/robot_description"],
+        Duration::from_secs(10),
+    );
+    assert!(desc.contains("smoke"), "{desc}");
+    bridge.shutdown();
+}

@@ -15,6 +15,7 @@
 //! # Ok::<(), serocs_bridge::ros1::NodeError>(())
 //! ```
 
+pub mod bridge_thread;
 pub mod header;
 pub mod http;
 pub mod human_input;
@@ -29,6 +30,7 @@ pub mod telemetry;
 pub mod tf;
 pub mod xmlrpc;
 
+pub use bridge_thread::{HumanSample, Ros1Bridge, Ros1BridgeConfig, TelemetryFrame};
 pub use node::{Node, NodeError, NodeOptions};
 pub use publisher::{Publisher, PublisherStats};
 pub use serocs_ros1_msgs as msgs;

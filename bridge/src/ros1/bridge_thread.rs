@@ -1,0 +1,193 @@
+//! The ROS 1 side of serocs on its own thread: the control loop pushes one
+//! [`TelemetryFrame`] per tick into a bounded drop-oldest queue (a memcpy, no allocation, never
+//! blocks), and takes human observations out of another. Everything that allocates or touches
+//! a socket (mapping, serialising, the node) happens on the bridge thread.
+
+use super::human_input::HumanInput;
+use super::node::{Node, NodeError, NodeOptions};
+use super::telemetry::{TelemetryConfig, TelemetryPublisher};
+use super::tf::{FrameTransform, Isometry3, Vector3};
+use super::xmlrpc::Value;
+use crate::queue::DropOldest;
+use serocs_control::telemetry::Telemetry;
+use serocs_ros1_msgs::Time;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+/// Most robot link frames per tick (6 joints, flange, tool and spares).
+pub const MAX_LINK_FRAMES: usize = 16;
+
+/// One tick for the ROS side: the telemetry record plus the link poses from forward
+/// kinematics, in the order of [`Ros1BridgeConfig::link_frames`].
+#[derive(Debug, Clone)]
+pub struct TelemetryFrame {
+    /// The cell's telemetry of this tick.
+    pub telemetry: Telemetry,
+    /// Pose of each link frame in its parent.
+    pub link_poses: [Isometry3<f64>; MAX_LINK_FRAMES],
+    /// How many of `link_poses` are used.
+    pub link_count: usize,
+}
+
+/// A human observation received from the lab's tracker.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HumanSample {
+    /// Header stamp of the wrist observation.
+    pub stamp: Time,
+    /// Right wrist in the configured frame, metres.
+    pub wrist: Vector3<f64>,
+    /// The latest action label received so far.
+    pub action: Option<u32>,
+}
+
+/// How to run the ROS 1 bridge.
+#[derive(Debug, Clone)]
+pub struct Ros1BridgeConfig {
+    /// The node (name, master, remaps, addresses).
+    pub node: NodeOptions,
+    /// Frames and topics of the telemetry mapping.
+    pub telemetry: TelemetryConfig,
+    /// `(parent, child)` of each link pose of [`TelemetryFrame::link_poses`]; empty when the
+    /// lab runs robot_state_publisher for the link frames.
+    pub link_frames: Vec<(String, String)>,
+    /// Fixed frames, published once, latched, on `/tf_static`.
+    pub static_frames: Vec<FrameTransform>,
+    /// The URDF to set as `robot_description` when the lab has none.
+    pub robot_description: Option<String>,
+    /// Wrist input topic (remappable).
+    pub wrist_topic: String,
+    /// Action-label input topic (remappable).
+    pub action_topic: String,
+    /// The frame the wrist must be expressed in.
+    pub wrist_frame: String,
+    /// Capacity of the telemetry and human queues.
+    pub queue: usize,
+}
+
+impl Ros1BridgeConfig {
+    /// Defaults around the given node options.
+    pub fn new(node: NodeOptions) -> Self {
+        Self {
+            node,
+            telemetry: TelemetryConfig::default(),
+            link_frames: Vec::new(),
+            static_frames: Vec::new(),
+            robot_description: None,
+            wrist_topic: super::human_input::WRIST_TOPIC.into(),
+            action_topic: super::human_input::ACTION_TOPIC.into(),
+            wrist_frame: "base_link".into(),
+            queue: 8,
+        }
+    }
+}
+
+/// The running bridge thread and its node.
+pub struct Ros1Bridge {
+    node: Arc<Node>,
+    telemetry: DropOldest<TelemetryFrame>,
+    human: DropOldest<HumanSample>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<()>>,
+}
+
+impl std::fmt::Debug for Ros1Bridge {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Ros1Bridge({:?})", self.node)
+    }
+}
+
+impl Ros1Bridge {
+    /// Starts the node (master absent is fine) and the bridge thread.
+    pub fn start(cfg: Ros1BridgeConfig) -> Result<Self, NodeError> {
+        let node = Arc::new(Node::start(cfg.node.clone())?);
+        if let Some(urdf) = &cfg.robot_description {
+            node.set_param_if_absent("robot_description", Value::str(urdf))?;
+        }
+        let mut publisher =
+            TelemetryPublisher::new(&node, cfg.telemetry.clone(), &cfg.static_frames)?;
+        let mut input =
+            HumanInput::new(&node, &cfg.wrist_topic, &cfg.action_topic, &cfg.wrist_frame)?;
+        let telemetry: DropOldest<TelemetryFrame> = DropOldest::new(cfg.queue);
+        let human = DropOldest::new(cfg.queue);
+        let stop = Arc::new(AtomicBool::new(false));
+        let thread = {
+            let (node, telemetry, human, stop) =
+                (node.clone(), telemetry.clone(), human.clone(), stop.clone());
+            let links = cfg.link_frames.clone();
+            std::thread::Builder::new()
+                .name("ros1-bridge".into())
+                .spawn(move || {
+                    let mut frames: Vec<FrameTransform> = links
+                        .iter()
+                        .map(|(p, c)| FrameTransform::new(p, c, Isometry3::identity()))
+                        .collect();
+                    while !stop.load(Ordering::Relaxed) {
+                        if let Some(frame) = telemetry.pop_timeout(Duration::from_millis(10)) {
+                            let n = frame.link_count.min(frames.len());
+                            for (f, pose) in frames.iter_mut().zip(&frame.link_poses[..n]) {
+                                f.pose = *pose;
+                            }
+                            publisher.publish(
+                                node.now(),
+                                &frame.telemetry,
+                                &frames[..n],
+                                node.master_connected(),
+                            );
+                        }
+                        while let Some(w) = input.poll_wrist() {
+                            let action = input.poll_action();
+                            human.push(HumanSample {
+                                stamp: w.stamp,
+                                wrist: w.position,
+                                action,
+                            });
+                        }
+                    }
+                })?
+        };
+        Ok(Self {
+            node,
+            telemetry,
+            human,
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    /// The queue the control loop pushes telemetry into (push never blocks).
+    pub fn telemetry_sender(&self) -> DropOldest<TelemetryFrame> {
+        self.telemetry.clone()
+    }
+
+    /// The queue the control loop takes human observations from (`try_pop`).
+    pub fn human_receiver(&self) -> DropOldest<HumanSample> {
+        self.human.clone()
+    }
+
+    /// The node (master state, parameters, extra topics).
+    pub fn node(&self) -> &Node {
+        &self.node
+    }
+
+    /// Stops the thread, then the node (unregistering from the master).
+    pub fn shutdown(mut self) {
+        self.stop_thread();
+    }
+
+    fn stop_thread(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        self.telemetry.close();
+        self.human.close();
+    }
+}
+
+impl Drop for Ros1Bridge {
+    fn drop(&mut self) {
+        self.stop_thread();
+    }
+}
