@@ -13,12 +13,8 @@ use serocs_bridge::ros1::tf::{FrameTransform, Isometry3, Translation3, UnitQuate
 use serocs_control::telemetry::Telemetry;
 use std::time::{Duration, Instant};
 
-const JOINTS: [&str; 6] = [
-    "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
-];
-
 fn telemetry(i: u32) -> Telemetry {
-    let mut t = Telemetry::empty(JOINTS, "lr");
+    let mut t = Telemetry::empty("lr");
     t.tick = u64::from(i);
     t.robot.q = [0.01 * f64::from(i), 0.2, 0.3, 0.0, -0.5, 0.0];
     t.human.tracked = true;

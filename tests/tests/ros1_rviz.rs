@@ -24,10 +24,7 @@ const URDF: &str = r#"<robot name="smoke">
 </robot>"#;
 
 fn telemetry() -> Telemetry {
-    let names = [
-        "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
-    ];
-    let mut t = Telemetry::empty(names, "lr");
+    let mut t = Telemetry::empty("lr");
     t.human.tracked = true;
     t.human.wrist_raw = Vector3::new(0.8, -0.1, 0.3);
     t.human.wrist_filtered = Some(Vector3::new(0.78, -0.1, 0.3));

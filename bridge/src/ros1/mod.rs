@@ -23,6 +23,7 @@ pub mod master;
 pub mod names;
 pub mod node;
 pub mod publisher;
+pub mod robot_frames;
 pub mod rpc;
 pub mod slave;
 pub mod subscriber;

@@ -23,6 +23,9 @@ use serocs_ros1_msgs::{
 pub struct TelemetryConfig {
     /// The robot base frame every position in telemetry is expressed in.
     pub base_frame: String,
+    /// URDF joint names, in the order of the telemetry joint vectors
+    /// (`RobotModel::joint_names`).
+    pub joint_names: Vec<String>,
     /// Child frame of the observed (raw) right wrist.
     pub wrist_frame: String,
     /// Child frame of the filtered right wrist.
@@ -45,6 +48,7 @@ impl Default for TelemetryConfig {
     fn default() -> Self {
         Self {
             base_frame: "base_link".into(),
+            joint_names: (1..=6).map(|i| format!("joint_{i}")).collect(),
             wrist_frame: "human_right_wrist".into(),
             wrist_filtered_frame: "human_right_wrist_filtered".into(),
             elbow_frame: "human_right_elbow".into(),
@@ -122,13 +126,15 @@ fn finite(v: &Vector3<f64>) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
-/// `sensor_msgs/JointState` of the measured joints, URDF names and order.
-pub fn joint_state(stamp: Time, t: &Telemetry) -> sensor_msgs::JointState {
+/// `sensor_msgs/JointState` of the measured joints, URDF names and order. Only as many joints
+/// as there are names are sent, so `len(name) == len(position)` as robot_state_publisher needs.
+pub fn joint_state(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> sensor_msgs::JointState {
+    let n = cfg.joint_names.len().min(t.robot.q.len());
     sensor_msgs::JointState {
         header: header(stamp, ""),
-        name: t.robot.joint_names.iter().map(|n| n.to_string()).collect(),
-        position: t.robot.q.to_vec(),
-        velocity: t.robot.qd.to_vec(),
+        name: cfg.joint_names[..n].to_vec(),
+        position: t.robot.q[..n].to_vec(),
+        velocity: t.robot.qd[..n].to_vec(),
         effort: Vec::new(),
     }
 }
@@ -519,7 +525,7 @@ impl TelemetryPublisher {
         let stamp = advance_stamp(self.last_stamp, stamp);
         self.last_stamp = Some(stamp);
         self.seq = self.seq.wrapping_add(1);
-        let mut js = joint_state(stamp, t);
+        let mut js = joint_state(stamp, &self.cfg, t);
         js.header.seq = self.seq;
         self.joints.publish(&js);
         let mut frames = link_frames.to_vec();
@@ -548,7 +554,7 @@ mod tests {
     ];
 
     fn sample() -> Telemetry {
-        let mut t = Telemetry::empty(NAMES, "lr");
+        let mut t = Telemetry::empty("lr");
         t.human.tracked = true;
         t.human.wrist_raw = Vector3::new(0.8, -0.1, 0.3);
         t.human.wrist_filtered = Some(Vector3::new(0.79, -0.1, 0.3));
@@ -597,7 +603,7 @@ mod tests {
     #[test]
     fn joint_state_uses_urdf_names_and_diagnostics_carry_safety() {
         let t = sample();
-        let js = joint_state(Time { sec: 1, nsec: 0 }, &t);
+        let js = joint_state(Time { sec: 1, nsec: 0 }, &TelemetryConfig::default(), &t);
         assert_eq!(js.name, NAMES);
         assert_eq!(js.position.len(), js.name.len());
         let d = diagnostics(Time::default(), &TelemetryConfig::default(), &t, true);
@@ -619,7 +625,7 @@ mod tests {
 
     #[test]
     fn untracked_human_gives_no_frames_and_only_a_delete_all() {
-        let t = Telemetry::empty(NAMES, "none");
+        let t = Telemetry::empty("none");
         let cfg = TelemetryConfig::default();
         assert!(human_transforms(&cfg, &t).is_empty());
         assert_eq!(human_markers(Time::default(), &cfg, &t).markers.len(), 1);
