@@ -12,5 +12,6 @@ pub mod fanuc;
 pub mod queue;
 pub mod record;
 pub mod report;
+pub mod ros1;
 pub mod rt;
 pub mod shutdown;
