@@ -11,6 +11,7 @@ pub mod config;
 pub mod fanuc;
 pub mod queue;
 pub mod record;
+pub mod record_session;
 pub mod report;
 pub mod ros1;
 pub mod rt;

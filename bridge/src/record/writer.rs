@@ -71,6 +71,9 @@ pub enum RecordError {
     /// The MCAP writer failed (usually an I/O error: disk full, file removed…).
     #[error("writing MCAP: {0}")]
     Mcap(#[from] mcap::McapError),
+    /// A recording thread could not be started or failed outside the writer.
+    #[error("recording thread: {0}")]
+    Io(#[from] std::io::Error),
     /// A topic description is unusable on the ros1 profile.
     #[error("topic {topic}: {reason}")]
     BadTopic {

@@ -1,0 +1,550 @@
+//! `serocs run`: the whole system in one command.
+//!
+//! With no arguments: the simulated FANUC controller in-process on loopback, a simulated
+//! human performing the four motions, the semi-adaptable predictor (trained at start-up from
+//! the shipped synthetic set unless a model file is given), the cell at the configured rate,
+//! LCM telemetry, the ROS 1 node (joins a master when one is reachable), MCAP recording, a live
+//! status line, and the session's safety, efficiency and prediction error at the end.
+//!
+//! Threads (see docs/architecture.md): this thread runs the control tick at absolute deadlines
+//! and touches only non-blocking handles — the FANUC client's latest-state/latest-command
+//! slots, and drop-oldest queues to the LCM publisher, the ROS bridge and the recorder. Every
+//! other thread belongs to one of those components.
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use nalgebra::Vector3;
+use serocs_bridge::config::{ControllerMode, Endianness, HumanSource, RunConfig};
+use serocs_bridge::fanuc::client::{FanucClient, FanucClientConfig};
+use serocs_bridge::fanuc::codec::ByteOrder;
+use serocs_bridge::fanuc::joints::JointConversion;
+use serocs_bridge::fanuc::message::TriState;
+use serocs_bridge::fanuc::motion_link::JointCommand;
+use serocs_bridge::fanuc::sim::{SimConfig, SimController};
+use serocs_bridge::fanuc::telemetry::link_telemetry;
+use serocs_bridge::rt::Ticker;
+use serocs_bridge::rt::cpu;
+use serocs_bridge::rt::stats::Histogram;
+use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
+use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, MeasuredState};
+use serocs_control::data::synthetic::{MotionPath, SubjectParams};
+use serocs_control::metrics::{Frame, TrialAccumulator};
+use serocs_control::predict::PredictorKind;
+use serocs_control::robot::{JointVector, LinkPoses, RobotModel};
+use serocs_control::sim::HumanMotion;
+use serocs_control::sim::sensing::{KinectSensor, SensorParams};
+use serocs_control::study::{StudyConfig, reference_run};
+use serocs_control::telemetry::{TimingTelemetry, fault};
+use serocs_control::workcell::Workcell;
+
+use super::experiment::{default_urdf, models};
+
+/// Arguments of `serocs run`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// TOML configuration (see docs/serocs.toml); every key is optional.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one configuration key, e.g. `--set ssa.d_min=0.2` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Run for this many seconds (overrides `run.duration_s`; 0 = until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Controller address: a real FANUC controller instead of the simulator.
+    #[arg(long)]
+    controller: Option<String>,
+    /// Where to record the session (overrides `record.path`).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// The predictor (`none`, `lr`, `lr-rls`, `nn`, `semi-adaptive`).
+    #[arg(long)]
+    predictor: Option<String>,
+    /// Model file from `serocs train`.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// No progress bar or status line.
+    #[arg(long)]
+    quiet: bool,
+    /// Print a timing report (tick jitter, latency, CPU per thread) at the end.
+    #[arg(long)]
+    bench: bool,
+}
+
+/// The simulated human of `serocs run`: the configured motions one after another, each a
+/// fresh execution by one synthetic subject, repeating.
+struct SimHuman {
+    paths: Vec<MotionPath>,
+    cycle: f64,
+}
+
+impl SimHuman {
+    fn new(motions: &[u8], seed: u64) -> Self {
+        let subject = SubjectParams::sample(101 + seed % 4);
+        let paths: Vec<MotionPath> = motions
+            .iter()
+            .enumerate()
+            .map(|(i, &m)| MotionPath::new(u32::from(m), &subject, 1, seed * 97 + i as u64))
+            .collect();
+        let cycle = paths.iter().map(|p| p.duration()).sum::<f64>().max(1e-3);
+        Self { paths, cycle }
+    }
+
+    fn locate(&self, t: f64) -> (&MotionPath, f64) {
+        let mut local = t.rem_euclid(self.cycle);
+        for p in &self.paths {
+            if local <= p.duration() {
+                return (p, local);
+            }
+            local -= p.duration();
+        }
+        let last = self.paths.last().expect("at least one motion");
+        (last, last.duration())
+    }
+}
+
+impl HumanMotion for SimHuman {
+    fn wrist(&self, t: f64) -> Vector3<f64> {
+        let (p, local) = self.locate(t);
+        p.position(local)
+    }
+    fn action(&self, t: f64) -> u32 {
+        self.locate(t).0.motion()
+    }
+    fn duration(&self) -> f64 {
+        f64::INFINITY
+    }
+}
+
+fn predictor_kind(cfg: &RunConfig, flag: Option<&str>) -> anyhow::Result<PredictorKind> {
+    let name = match flag {
+        Some(f) => f.to_string(),
+        None => serde_json::to_value(cfg.predictor.kind)?
+            .as_str()
+            .unwrap_or("semi-adaptive")
+            .to_string(),
+    };
+    name.parse::<PredictorKind>()
+        .map_err(|e| anyhow::anyhow!("predictor.kind: {e}"))
+}
+
+fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
+    let mut c = CellConfig {
+        period: 1.0 / cfg.rates.control_hz,
+        predictor: kind,
+        ..CellConfig::default()
+    };
+    c.predict.past = cfg.predictor.past;
+    c.predict.future = cfg.predictor.future;
+    c.predict.sample_period = 1.0 / cfg.rates.human_hz;
+    c.predict.nn_rls.lambda1 = cfg.predictor.lambda1;
+    c.predict.nn_rls.lambda2 = cfg.predictor.lambda2;
+    c.predict.linear_rls.lambda1 = cfg.predictor.lambda1;
+    c.predict.linear_rls.lambda2 = cfg.predictor.lambda2;
+    c.ssa = cfg.ssa.params();
+    c.cfs.horizon = cfg.cfs.horizon;
+    c.cfs.dt = cfg.cfs.dt;
+    c.cfs.max_iterations = cfg.cfs.max_iterations;
+    c.cfs.tolerance = cfg.cfs.tolerance;
+    c.replan_distance = cfg.cfs.replan_distance;
+    c
+}
+
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
+    let mut set = args.set.clone();
+    if let Some(d) = args.duration {
+        set.push(format!("run.duration_s={d}"));
+    }
+    if let Some(c) = &args.controller {
+        set.push("controller.mode=fanuc".into());
+        set.push(format!("controller.address={c}"));
+    }
+    if let Some(r) = &args.record {
+        set.push("record.enabled=true".into());
+        set.push(format!("record.path={}", r.display()));
+    }
+    if let Some(m) = &args.model {
+        set.push(format!("predictor.model={}", m.display()));
+    }
+    let cfg = RunConfig::from_sources(args.config.as_deref(), &set)?;
+    let kind = predictor_kind(&cfg, args.predictor.as_deref())?;
+    let shutdown = Shutdown::new();
+    let _signals = shutdown
+        .install_signal_handlers()
+        .context("installing SIGINT/SIGTERM handlers")?;
+
+    // The robot, the workcell and the models.
+    let urdf = default_urdf();
+    let model = RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let workcell = Workcell::experiment(&model)?;
+    let cell_cfg = cell_config(&cfg, kind);
+    let model_file = (!cfg.predictor.model.as_os_str().is_empty()).then(|| cfg.predictor.model.clone());
+    let trained = models(model_file.as_deref(), &cell_cfg.predict, args.quiet)?;
+
+    // Efficiency needs the human-free reference of the same task (eq. 12): simulate it.
+    let mut study = StudyConfig::new(cell_cfg.clone());
+    study.duration = if cfg.run.duration_s > 0.0 { cfg.run.duration_s } else { 120.0 };
+    let reference = reference_run(&model, &workcell, &trained, &study)?;
+
+    // The controller: the embedded simulator unless a real one is configured.
+    let byte_order = match cfg.controller.endianness {
+        Endianness::Big => ByteOrder::Big,
+        Endianness::Little => ByteOrder::Little,
+    };
+    let conversion = JointConversion {
+        j23_factor: cfg.controller.j23_coupling,
+    };
+    let (sim, client_cfg) = match cfg.controller.mode {
+        ControllerMode::Sim => {
+            let mut sc = SimConfig::ephemeral();
+            sc.initial_positions = workcell.task.idle.q;
+            sc.byte_order = byte_order;
+            sc.conversion = conversion;
+            let sim = SimController::spawn(sc).context("starting the simulated controller")?;
+            let c = FanucClientConfig::new(sim.motion_addr(), sim.state_addr());
+            (Some(sim), c)
+        }
+        ControllerMode::Fanuc => {
+            let ip: std::net::IpAddr = cfg
+                .controller
+                .address
+                .parse()
+                .with_context(|| format!("controller.address: `{}` is not an IP address", cfg.controller.address))?;
+            let mut c = FanucClientConfig::for_controller(ip);
+            c.motion_addr.set_port(cfg.controller.motion_port);
+            c.state_addr.set_port(cfg.controller.state_port);
+            (None, c)
+        }
+    };
+    let mut client_cfg = client_cfg;
+    client_cfg.byte_order = byte_order;
+    client_cfg.motion.conversion = conversion;
+    let client = FanucClient::connect(client_cfg);
+
+    // Telemetry paths.
+    let joint_names: Vec<String> = model.joint_names().to_vec();
+    let lcm = if cfg.lcm.enabled {
+        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url).map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
+        match serocs_bridge::lcm::TelemetryPublisher::spawn_telemetry(&url, 64, &joint_names) {
+            Ok(p) => Some(p),
+            Err(e) => {
+                tracing::warn!("LCM disabled: {e}");
+                None
+            }
+        }
+    } else {
+        None
+    };
+    let ros = if cfg.ros.enabled {
+        start_ros(&cfg, &model)
+    } else {
+        None
+    };
+    let recorder = if cfg.record.enabled {
+        Some(
+            serocs_bridge::record_session::SessionRecorder::start(&cfg, &model)
+                .with_context(|| format!("record.path: {}", cfg.record.path.display()))?,
+        )
+    } else {
+        None
+    };
+
+    // The cell and the human.
+    let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
+    let sim_human = SimHuman::new(&cfg.human.motions, cfg.human.seed);
+    let mut sensor = KinectSensor::new(
+        SensorParams {
+            rate_hz: cfg.rates.human_hz,
+            ..SensorParams::default()
+        },
+        cfg.human.seed ^ 0x5e,
+    );
+    let ros_human = ros.as_ref().map(|r| r.human_receiver());
+    let lcm_human = if cfg.human.source == HumanSource::Lcm {
+        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url).map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
+        Some(serocs_bridge::lcm::HumanInputSubscriber::spawn(&url, 64, 0)?)
+    } else {
+        None
+    };
+
+    let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
+    let mut ticker = Ticker::new(period);
+    let started = ticker.start();
+    let duration = cfg.run.duration_s;
+    let mut poses = LinkPoses::default();
+    let mut acc = TrialAccumulator::new();
+    let mut compute = Histogram::new();
+    let mut jitter = Histogram::new();
+    let mut latency = Histogram::new();
+    let mut last_timing = TimingTelemetry {
+        period: period.as_secs_f64(),
+        ..TimingTelemetry::default()
+    };
+    let mut held = false;
+    let mut last_status = 0.0;
+    let mut last_q: Option<(Instant, JointVector)> = None;
+    let mut qd_est = JointVector::zeros();
+    let d_min = cell_cfg.ssa.d_min;
+    let stale = cell_cfg.state_stale_after;
+    eprintln!(
+        "serocs run: predictor {}, control {:.0} Hz, controller {}, LCM {}, ROS {}, record {}",
+        kind.name(),
+        cfg.rates.control_hz,
+        if sim.is_some() { "simulated (loopback)".to_string() } else { cfg.controller.address.clone() },
+        if lcm.is_some() { cfg.lcm.url.as_str() } else { "off" },
+        if ros.is_some() { cfg.ros.master_uri.as_str() } else { "off" },
+        if recorder.is_some() { cfg.record.path.display().to_string() } else { "off".into() },
+    );
+
+    loop {
+        let tick = ticker.wait_next();
+        let t = tick.scheduled + tick.jitter;
+        if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
+            break;
+        }
+        let t0 = Instant::now();
+        jitter.record(tick.jitter);
+
+        // Robot state and link health (non-blocking snapshots).
+        let state = client.state();
+        let health = client.health();
+        let measured = state.map(|s| {
+            let qd = match s.velocities {
+                Some(v) => v,
+                None => {
+                    if let Some((at, q)) = last_q
+                        && s.stamp > at
+                    {
+                        qd_est = (s.positions - q) / (s.stamp - at).as_secs_f64();
+                    }
+                    qd_est
+                }
+            };
+            if last_q.is_none_or(|(at, _)| s.stamp > at) {
+                last_q = Some((s.stamp, s.positions));
+            }
+            MeasuredState {
+                q: s.positions,
+                qd,
+                age: s.age.as_secs_f64(),
+            }
+        });
+        let status = state.and_then(|s| s.status);
+        let estop = status.is_some_and(|s| s.e_stopped == TriState::True);
+        let drives_off = status.is_some_and(|s| s.drives_powered == TriState::False);
+        let connected = health.motion_connected && health.state_connected;
+        let fresh = measured.is_some_and(|m| m.age <= stale);
+        // A latched link fault is cleared only once the link is up and the state fresh again.
+        if health.fault.is_some() && connected && fresh && !estop {
+            client.clear_fault();
+        }
+        let motion_possible = connected && fresh && health.fault.is_none() && !estop && !drives_off;
+
+        // The human.
+        let human = match cfg.human.source {
+            HumanSource::Sim | HumanSource::Csv => sensor.poll(t, &sim_human).map(|o| HumanObservation {
+                t_capture: o.t_capture,
+                wrist: o.wrist,
+                elbow: o.elbow,
+                action: o.action,
+            }),
+            HumanSource::Ros => ros_human.as_ref().and_then(|q| q.try_pop()).map(|h| HumanObservation {
+                t_capture: t,
+                wrist: h.wrist,
+                elbow: None,
+                action: h.action.unwrap_or(0),
+            }),
+            HumanSource::Lcm => lcm_human.as_ref().and_then(|s| s.try_recv()).map(|h| HumanObservation {
+                t_capture: t,
+                wrist: h.wrist,
+                elbow: None,
+                action: h.action,
+            }),
+        };
+
+        let mut external = 0;
+        if ros.as_ref().is_some_and(|r| !r.node().master_connected()) {
+            external |= fault::ROS_DOWN;
+        }
+        let input = CellInput {
+            t,
+            robot: measured,
+            human,
+            motion_possible,
+            estop,
+            link: link_telemetry(&health, state.as_ref()),
+            timing: last_timing,
+            external_faults: external,
+        };
+        let cmd = cell.step(&input);
+        if cmd.hold {
+            if !held {
+                client.stop();
+                held = true;
+            }
+        } else {
+            held = false;
+            client.command(JointCommand {
+                positions: cmd.q,
+                velocities: Some(cmd.qd),
+            });
+        }
+        let compute_s = t0.elapsed().as_secs_f64();
+        compute.record(compute_s);
+        if let Some(s) = state {
+            latency.record(s.age.as_secs_f64() + compute_s);
+        }
+        last_timing = TimingTelemetry {
+            period: period.as_secs_f64(),
+            compute: compute_s,
+            jitter: tick.jitter,
+            deadline_misses: ticker.misses(),
+        };
+
+        // Telemetry fan-out: non-blocking pushes into bounded queues.
+        let tel = cell.telemetry();
+        if let Some(l) = &lcm {
+            l.offer(tel);
+        }
+        if ros.is_some() || recorder.is_some() {
+            model.forward_kinematics(&JointVector::from(tel.robot.q), &mut poses);
+            let frame = serocs_bridge::ros1::robot_frames::telemetry_frame(tel, &poses);
+            if let Some(r) = &ros {
+                r.telemetry_sender().push(frame.clone());
+            }
+            if let Some(rec) = &recorder {
+                rec.offer(frame);
+            }
+        }
+        let k = tick.index as usize;
+        let target = reference.targets[k.min(reference.targets.len() - 1)];
+        acc.push(
+            Frame {
+                min_distance: tel.safety.min_distance,
+                target_distance: (tel.robot.flange - target).norm(),
+                intervened: tel.safety.intervened,
+                prediction_error: tel.prediction.realised_error,
+            },
+            d_min,
+        );
+
+        if cfg.run.status_line && !args.quiet && t - last_status >= 1.0 {
+            last_status = t;
+            let faults: Vec<&str> = tel.faults.active_names().collect();
+            eprint!(
+                "\r\x1b[2Kt {:6.1} s | phase {} cycles {} | d_min {:5.3} m | φ {:+.3} | replans {} | link {} | faults [{}]",
+                t,
+                tel.robot.task_phase,
+                tel.robot.task_cycles,
+                tel.safety.min_distance.min(9.999),
+                tel.safety.phi_max.max(-9.999),
+                tel.plan.replans,
+                if tel.link.connected { "up" } else { "DOWN" },
+                faults.join(",")
+            );
+        }
+    }
+    if !args.quiet {
+        eprintln!();
+    }
+    let reason = shutdown.reason().unwrap_or(ShutdownReason::Requested);
+    tracing::info!("stopping ({reason:?}): robot stop, draining queues");
+    client.stop();
+    let wall = started.elapsed().as_secs_f64();
+    let threads = cpu::threads();
+    let m = acc.finish(Some(reference.d_rt));
+    let tel = cell.telemetry();
+    println!("session: {wall:.1} s, {} ticks, {} deadline misses", tel.tick, ticker.misses());
+    println!(
+        "  safety (eq. 11, mean min distance to the tracked human): {:.4} m; minimum {:.4} m; below d_min {:.2} %",
+        m.safety,
+        m.min_distance,
+        100.0 * m.share_below_dmin
+    );
+    println!(
+        "  efficiency (eq. 12, against the simulated human-free run): {:.4}",
+        m.efficiency.unwrap_or(f64::NAN)
+    );
+    match m.prediction_error {
+        Some(e) => println!("  prediction error ({}): {e:.4} m", kind.name()),
+        None => println!("  prediction error: no prediction was scored"),
+    }
+    println!(
+        "  task passes {}, replans {}, SSA interventions {:.1} %, faults raised {:?}",
+        tel.robot.task_cycles,
+        tel.plan.replans,
+        100.0 * m.intervention_rate,
+        serocs_control::telemetry::fault::NAMES
+            .iter()
+            .zip(tel.faults.raised)
+            .filter(|(_, n)| *n > 0)
+            .map(|(name, n)| format!("{name}×{n}"))
+            .collect::<Vec<_>>()
+    );
+    if args.bench {
+        println!(
+            "  tick jitter p50 {:.3} ms p99 {:.3} ms max {:.3} ms; compute p50 {:.3} ms p99 {:.3} ms; state-in→command-out p50 {:.3} ms p99 {:.3} ms",
+            jitter.quantile(0.5) * 1e3,
+            jitter.quantile(0.99) * 1e3,
+            jitter.max() * 1e3,
+            compute.quantile(0.5) * 1e3,
+            compute.quantile(0.99) * 1e3,
+            latency.quantile(0.5) * 1e3,
+            latency.quantile(0.99) * 1e3,
+        );
+        println!("  CPU per thread over {wall:.1} s:");
+        for th in &threads {
+            println!(
+                "    {:<16} {:6.2} s ({:5.1} %)",
+                th.name,
+                th.cpu_seconds,
+                100.0 * th.cpu_seconds / wall.max(1e-9)
+            );
+        }
+    }
+    if let Some(l) = lcm {
+        let s = l.shutdown()?;
+        tracing::info!("LCM: {s:?}");
+    }
+    if let Some(r) = ros {
+        r.shutdown();
+    }
+    if let Some(rec) = recorder {
+        let report = rec.finish()?;
+        println!("  recorded {}", report);
+    }
+    client.shutdown();
+    if let Some(s) = sim {
+        s.shutdown();
+    }
+    Ok(())
+}
+
+fn start_ros(cfg: &RunConfig, model: &RobotModel) -> Option<serocs_bridge::ros1::bridge_thread::Ros1Bridge> {
+    use serocs_bridge::ros1::bridge_thread::{Ros1Bridge, Ros1BridgeConfig};
+    use serocs_bridge::ros1::node::NodeOptions;
+    let args: Vec<String> = std::env::args().filter(|a| a.contains(":=")).collect();
+    let mut node = NodeOptions::from_env(&cfg.ros.node_name, &args);
+    if !cfg.ros.master_uri.is_empty() && std::env::var_os("ROS_MASTER_URI").is_none() {
+        node.master_uri = cfg.ros.master_uri.clone();
+    }
+    if !cfg.ros.namespace.is_empty() && node.namespace == "/" {
+        node.namespace = cfg.ros.namespace.clone();
+    }
+    let mut bc = Ros1BridgeConfig::new(node);
+    bc.telemetry.joint_names = model.joint_names().to_vec();
+    bc.link_frames = serocs_bridge::ros1::robot_frames::link_frames(model);
+    bc.static_frames = serocs_bridge::ros1::robot_frames::fixed_frames(model);
+    bc.robot_description = std::fs::read_to_string(default_urdf()).ok();
+    bc.wrist_topic = cfg.human.topic.clone();
+    bc.wrist_frame = cfg.human.frame.clone();
+    match Ros1Bridge::start(bc) {
+        Ok(b) => Some(b),
+        Err(e) => {
+            tracing::warn!("ROS 1 node not started: {e}");
+            None
+        }
+    }
+}

@@ -1,0 +1,216 @@
+//! Recording a `serocs run` session to MCAP: the ROS topics serocs publishes, mapped from the
+//! cell's telemetry by the same functions the ROS 1 node uses (`ros1::telemetry`), so the file
+//! holds exactly what rviz and rostopic see, whether or not a ROS master is up.
+//!
+//! The control thread offers each tick's [`TelemetryFrame`] to a bounded drop-oldest queue;
+//! this module's thread maps and serialises it and hands the messages to the MCAP
+//! [`Recorder`](crate::record::Recorder), which writes on its own thread.
+
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use serocs_control::robot::RobotModel;
+use serocs_ros1_msgs::{RosMessage, Time, tf2_msgs};
+
+use crate::config::RunConfig;
+use crate::queue::{DropOldest, QueueStats};
+use crate::record::{RecordError, RecordItem, RecordReport, Recorder, TopicInfo};
+use crate::ros1::bridge_thread::TelemetryFrame;
+use crate::ros1::robot_frames;
+use crate::ros1::telemetry::{self as map, TelemetryConfig};
+use crate::ros1::tf::{FrameTransform, transform_stamped};
+
+/// Telemetry frames waiting for the mapping thread (≈ 0.5 s at 125 Hz).
+const QUEUE: usize = 64;
+
+/// Topic names as the node resolves them with the default `serocs` name and no namespace.
+const NODE: &str = "/serocs";
+
+/// A running session recorder.
+pub struct SessionRecorder {
+    frames: DropOldest<TelemetryFrame>,
+    thread: Option<JoinHandle<Result<RecordReport, RecordError>>>,
+}
+
+impl std::fmt::Debug for SessionRecorder {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "SessionRecorder({:?})", self.frames.stats())
+    }
+}
+
+struct Topics {
+    joints: Arc<TopicInfo>,
+    tf: Arc<TopicInfo>,
+    tf_static: Arc<TopicInfo>,
+    human: Arc<TopicInfo>,
+    prediction: Arc<TopicInfo>,
+    plan: Arc<TopicInfo>,
+    diagnostics: Arc<TopicInfo>,
+}
+
+fn topic<M: RosMessage>(name: &str, latching: bool) -> Arc<TopicInfo> {
+    let mut t = TopicInfo::new(name, M::TYPE, M::MD5SUM, M::DEFINITION);
+    t.callerid = NODE.into();
+    t.latching = latching;
+    Arc::new(t)
+}
+
+/// Resolves the telemetry config's relative (`x`) and private (`~x`) names for the default node.
+fn resolve(name: &str) -> String {
+    if let Some(private) = name.strip_prefix('~') {
+        format!("{NODE}/{private}")
+    } else if name.starts_with('/') {
+        name.to_string()
+    } else {
+        format!("/{name}")
+    }
+}
+
+fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+fn stamp_of(ns: u64) -> Time {
+    Time {
+        sec: (ns / 1_000_000_000) as u32,
+        nsec: (ns % 1_000_000_000) as u32,
+    }
+}
+
+fn item<M: RosMessage>(topic: &Arc<TopicInfo>, ns: u64, msg: &M) -> RecordItem {
+    RecordItem {
+        topic: Arc::clone(topic),
+        log_time_ns: ns,
+        publish_time_ns: ns,
+        data: msg.to_bytes(),
+    }
+}
+
+fn tf_message(stamp: Time, frames: &[FrameTransform]) -> tf2_msgs::TFMessage {
+    tf2_msgs::TFMessage {
+        transforms: frames
+            .iter()
+            .filter_map(|f| transform_stamped(stamp, f))
+            .collect(),
+    }
+}
+
+impl SessionRecorder {
+    /// Opens `cfg.record.path` and starts recording; the fixed frames of `model` are written
+    /// once on the latched `/tf_static`.
+    pub fn start(cfg: &RunConfig, model: &RobotModel) -> Result<Self, RecordError> {
+        let recorder = Recorder::start(&cfg.record.path, &cfg.record.recorder_options())?;
+        let tcfg = TelemetryConfig {
+            joint_names: model.joint_names().to_vec(),
+            ..TelemetryConfig::default()
+        };
+        let topics = Topics {
+            joints: topic::<serocs_ros1_msgs::sensor_msgs::JointState>(
+                &resolve(&tcfg.joint_states_topic),
+                false,
+            ),
+            tf: topic::<tf2_msgs::TFMessage>("/tf", false),
+            tf_static: topic::<tf2_msgs::TFMessage>("/tf_static", true),
+            human: topic::<serocs_ros1_msgs::visualization_msgs::MarkerArray>(
+                &resolve(&tcfg.human_markers_topic),
+                false,
+            ),
+            prediction: topic::<serocs_ros1_msgs::visualization_msgs::MarkerArray>(
+                &resolve(&tcfg.prediction_markers_topic),
+                false,
+            ),
+            plan: topic::<serocs_ros1_msgs::visualization_msgs::MarkerArray>(
+                &resolve(&tcfg.plan_markers_topic),
+                false,
+            ),
+            diagnostics: topic::<serocs_ros1_msgs::diagnostic_msgs::DiagnosticArray>(
+                "/diagnostics",
+                false,
+            ),
+        };
+        let link_names = robot_frames::link_frames(model);
+        let fixed = robot_frames::fixed_frames(model);
+        let ns = now_ns();
+        recorder.push(item(
+            &topics.tf_static,
+            ns,
+            &tf_message(stamp_of(ns), &fixed),
+        ));
+        let frames: DropOldest<TelemetryFrame> = DropOldest::new(QUEUE);
+        let rx = frames.clone();
+        let thread = std::thread::Builder::new()
+            .name("record-map".into())
+            .spawn(move || {
+                let mut links: Vec<FrameTransform> = link_names
+                    .iter()
+                    .map(|(p, c)| FrameTransform::new(p, c, nalgebra::Isometry3::identity()))
+                    .collect();
+                let mut last = 0u64;
+                loop {
+                    let Some(frame) = rx.pop_timeout(Duration::from_millis(50)) else {
+                        if rx.is_closed() {
+                            break;
+                        }
+                        continue;
+                    };
+                    // Strictly increasing stamps, as tf2 and the ROS node require.
+                    let ns = now_ns().max(last + 1);
+                    last = ns;
+                    let stamp = stamp_of(ns);
+                    let t = &frame.telemetry;
+                    let n = frame.link_count.min(links.len());
+                    for (l, pose) in links.iter_mut().zip(&frame.link_poses[..n]) {
+                        l.pose = *pose;
+                    }
+                    let mut tf_frames = links[..n].to_vec();
+                    tf_frames.extend(map::human_transforms(&tcfg, t));
+                    recorder.push(item(&topics.joints, ns, &map::joint_state(stamp, &tcfg, t)));
+                    recorder.push(item(&topics.tf, ns, &tf_message(stamp, &tf_frames)));
+                    recorder.push(item(&topics.human, ns, &map::human_markers(stamp, &tcfg, t)));
+                    recorder.push(item(
+                        &topics.prediction,
+                        ns,
+                        &map::prediction_markers(stamp, &tcfg, t),
+                    ));
+                    recorder.push(item(&topics.plan, ns, &map::plan_markers(stamp, &tcfg, t)));
+                    recorder.push(item(
+                        &topics.diagnostics,
+                        ns,
+                        &map::diagnostics(stamp, &tcfg, t, true),
+                    ));
+                }
+                recorder.finish()
+            })
+            .map_err(RecordError::Io)?;
+        Ok(Self {
+            frames,
+            thread: Some(thread),
+        })
+    }
+
+    /// Offers one tick's frame; never blocks (the oldest waiting frame is dropped when full).
+    pub fn offer(&self, frame: TelemetryFrame) {
+        self.frames.push(frame);
+    }
+
+    /// Counters of the frame queue (drops are ticks the mapping thread could not keep up with).
+    pub fn queue_stats(&self) -> QueueStats {
+        self.frames.stats()
+    }
+
+    /// Drains what is queued, finishes the file and reports what was written.
+    pub fn finish(mut self) -> Result<RecordReport, RecordError> {
+        self.frames.close();
+        match self.thread.take().map(|h| h.join()) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(RecordError::Io(std::io::Error::other(
+                "the recording thread panicked",
+            ))),
+            None => unreachable!("finish consumes the recorder"),
+        }
+    }
+}
