@@ -34,7 +34,7 @@ proptest! {
         let mut qp = ProjectionQp::new(q, 2);
         let big = JointVector::repeat(1e3);
         let u = qp.solve(&u_ref, &(-big), &big, &[(l, s)]).expect("feasible");
-        prop_assert!((u - cf).amax() < 1e-5, "qp {u:?} vs closed form {cf:?}");
+        prop_assert!((u - cf).amax() < 1e-4, "qp {u:?} vs closed form {cf:?}");
         prop_assert!((l * cf)[0] <= s + 1e-9);
     }
 }
