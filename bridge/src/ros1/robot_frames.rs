@@ -34,8 +34,8 @@ pub fn fixed_frames(model: &RobotModel) -> Vec<FrameTransform> {
 /// forward kinematics `poses` (computed by the cell). Fixed-size, no allocation.
 pub fn telemetry_frame(telemetry: &Telemetry, poses: &LinkPoses) -> TelemetryFrame {
     let mut link_poses = [Isometry3::identity(); MAX_LINK_FRAMES];
-    for i in 0..DOF {
-        link_poses[i] = poses.links[i].inverse() * poses.links[i + 1];
+    for (pose, pair) in link_poses.iter_mut().zip(poses.links.windows(2)) {
+        *pose = pair[0].inverse() * pair[1];
     }
     TelemetryFrame {
         telemetry: telemetry.clone(),
