@@ -1,0 +1,436 @@
+//! The LCM wire encoding used by the generated types (`docs/content/lcm-type-ref.md`): big-endian
+//! primitives, strings as an int32 length counting the NUL, arrays with no length prefix.
+//!
+//! [`Reader`] takes hostile input: every read is bounds-checked, array lengths are checked against
+//! the bytes left before anything is allocated, nesting depth is capped, and every failure is a
+//! [`DecodeError`] naming the field and byte offset — never a panic.
+
+use thiserror::Error;
+
+/// The deepest struct nesting [`Reader`] follows (guards self-recursive types against stack
+/// exhaustion by a crafted message).
+pub const MAX_NESTING_DEPTH: u32 = 64;
+
+/// When an array's elements may take zero bytes each (rows whose inner dimension is a variable),
+/// at most this many are accepted, so an absurd length cannot allocate unbounded memory.
+pub const MAX_EMPTY_ELEMENTS: usize = 1 << 16;
+
+/// Why a message could not be decoded.
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum DecodeError {
+    /// The input ended inside a field.
+    #[error("truncated at byte {offset} reading {field}: need {need} more bytes, {have} left")]
+    Truncated {
+        /// The field being read.
+        field: &'static str,
+        /// Byte offset where the read started.
+        offset: usize,
+        /// Bytes the field needs.
+        need: usize,
+        /// Bytes left.
+        have: usize,
+    },
+    /// The first 8 bytes are not this type's fingerprint.
+    #[error("fingerprint {found:#018x} is not {type_name} ({expected:#018x})")]
+    WrongFingerprint {
+        /// The type asked for.
+        type_name: &'static str,
+        /// Its fingerprint.
+        expected: u64,
+        /// What the message carried.
+        found: u64,
+    },
+    /// An array length member is negative.
+    #[error("array {field} at byte {offset} has negative length {len}")]
+    NegativeLength {
+        /// The array.
+        field: &'static str,
+        /// Where its elements start.
+        offset: usize,
+        /// The length read.
+        len: i64,
+    },
+    /// An array or string claims more elements than the remaining bytes can hold.
+    #[error(
+        "{field} at byte {offset} claims {len} elements, more than the {have} bytes left allow"
+    )]
+    AbsurdLength {
+        /// The array or string.
+        field: &'static str,
+        /// Where it starts.
+        offset: usize,
+        /// The claimed length.
+        len: i64,
+        /// Bytes left.
+        have: usize,
+    },
+    /// A string is not NUL-terminated, has length 0, or is not UTF-8.
+    #[error("string {field} at byte {offset} is malformed: {why}")]
+    BadString {
+        /// The string member.
+        field: &'static str,
+        /// Where it starts.
+        offset: usize,
+        /// What is wrong.
+        why: &'static str,
+    },
+    /// Nested structs deeper than [`MAX_NESTING_DEPTH`].
+    #[error("{field} at byte {offset} nests deeper than {MAX_NESTING_DEPTH} structs")]
+    TooDeep {
+        /// The member that went too deep.
+        field: &'static str,
+        /// Where.
+        offset: usize,
+    },
+    /// Bytes left over after the message.
+    #[error("{type_name}: {extra} bytes left over after the message")]
+    TrailingBytes {
+        /// The type decoded.
+        type_name: &'static str,
+        /// How many bytes were left.
+        extra: usize,
+    },
+}
+
+/// Why a message could not be encoded (the Rust value breaks an LCM rule).
+#[derive(Debug, Clone, PartialEq, Eq, Error)]
+pub enum EncodeError {
+    /// A variable array's length differs from its length member.
+    #[error("array {field} has {actual} elements but its length member says {expected}")]
+    LengthMismatch {
+        /// The array.
+        field: &'static str,
+        /// The length member's value.
+        expected: i64,
+        /// The array's length.
+        actual: usize,
+    },
+    /// A string holds a NUL byte, which the wire format cannot carry.
+    #[error("string {field} contains a NUL byte")]
+    NulInString {
+        /// The string member.
+        field: &'static str,
+    },
+    /// A string longer than an int32 length can describe.
+    #[error("string {field} is too long ({len} bytes)")]
+    StringTooLong {
+        /// The string member.
+        field: &'static str,
+        /// Its length.
+        len: usize,
+    },
+}
+
+/// Appends big-endian LCM values to a byte vector.
+#[derive(Debug)]
+pub struct Writer<'a> {
+    buf: &'a mut Vec<u8>,
+}
+
+impl<'a> Writer<'a> {
+    /// A writer appending to `buf`.
+    pub fn new(buf: &'a mut Vec<u8>) -> Self {
+        Self { buf }
+    }
+    /// Writes an `int8_t`.
+    pub fn i8(&mut self, v: i8) {
+        self.buf.extend_from_slice(&v.to_be_bytes());
+    }
+    /// Writes an `int16_t`.
+    pub fn i16(&mut self, v: i16) {
+        self.buf.extend_from_slice(&v.to_be_bytes());
+    }
+    /// Writes an `int32_t`.
+    pub fn i32(&mut self, v: i32) {
+        self.buf.extend_from_slice(&v.to_be_bytes());
+    }
+    /// Writes an `int64_t`.
+    pub fn i64(&mut self, v: i64) {
+        self.buf.extend_from_slice(&v.to_be_bytes());
+    }
+    /// Writes a `float`.
+    pub fn f32(&mut self, v: f32) {
+        self.buf.extend_from_slice(&v.to_be_bytes());
+    }
+    /// Writes a `double`.
+    pub fn f64(&mut self, v: f64) {
+        self.buf.extend_from_slice(&v.to_be_bytes());
+    }
+    /// Writes a `boolean` (0 or 1).
+    pub fn bool(&mut self, v: bool) {
+        self.buf.push(u8::from(v));
+    }
+    /// Writes a `byte`.
+    pub fn u8(&mut self, v: u8) {
+        self.buf.push(v);
+    }
+    /// Writes a `string`: int32 length including the NUL, the bytes, the NUL.
+    pub fn string(&mut self, field: &'static str, s: &str) -> Result<(), EncodeError> {
+        if s.as_bytes().contains(&0) {
+            return Err(EncodeError::NulInString { field });
+        }
+        let len = i32::try_from(s.len() + 1).map_err(|_| EncodeError::StringTooLong {
+            field,
+            len: s.len(),
+        })?;
+        self.i32(len);
+        self.buf.extend_from_slice(s.as_bytes());
+        self.buf.push(0);
+        Ok(())
+    }
+    /// Checks that a variable array has as many elements as its length member says.
+    pub fn check_len(
+        &mut self,
+        field: &'static str,
+        expected: i64,
+        actual: usize,
+    ) -> Result<(), EncodeError> {
+        if usize::try_from(expected).ok() == Some(actual) {
+            Ok(())
+        } else {
+            Err(EncodeError::LengthMismatch {
+                field,
+                expected,
+                actual,
+            })
+        }
+    }
+}
+
+/// Reads big-endian LCM values from a byte slice, bounds-checked.
+#[derive(Debug, Clone)]
+pub struct Reader<'a> {
+    buf: &'a [u8],
+    pos: usize,
+    depth: u32,
+}
+
+macro_rules! read_be {
+    ($name:ident, $t:ty, $n:expr, $doc:expr) => {
+        #[doc = $doc]
+        pub fn $name(&mut self, field: &'static str) -> Result<$t, DecodeError> {
+            let b = self.take(field, $n)?;
+            let mut a = [0u8; $n];
+            a.copy_from_slice(b);
+            Ok(<$t>::from_be_bytes(a))
+        }
+    };
+}
+
+impl<'a> Reader<'a> {
+    /// A reader over `buf`, starting at its first byte.
+    pub fn new(buf: &'a [u8]) -> Self {
+        Self {
+            buf,
+            pos: 0,
+            depth: 0,
+        }
+    }
+
+    /// Bytes consumed so far.
+    pub fn position(&self) -> usize {
+        self.pos
+    }
+
+    /// Bytes not yet consumed.
+    pub fn remaining(&self) -> usize {
+        self.buf.len() - self.pos
+    }
+
+    fn take(&mut self, field: &'static str, n: usize) -> Result<&'a [u8], DecodeError> {
+        if self.remaining() < n {
+            return Err(DecodeError::Truncated {
+                field,
+                offset: self.pos,
+                need: n,
+                have: self.remaining(),
+            });
+        }
+        let s = &self.buf[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+
+    read_be!(i8, i8, 1, "Reads an `int8_t`.");
+    read_be!(i16, i16, 2, "Reads an `int16_t`.");
+    read_be!(i32, i32, 4, "Reads an `int32_t`.");
+    read_be!(i64, i64, 8, "Reads an `int64_t`.");
+    read_be!(
+        u64,
+        u64,
+        8,
+        "Reads 8 bytes as an unsigned integer (a fingerprint)."
+    );
+    read_be!(f32, f32, 4, "Reads a `float`.");
+    read_be!(f64, f64, 8, "Reads a `double`.");
+    read_be!(u8, u8, 1, "Reads a `byte`.");
+
+    /// Reads a `boolean`. Any non-zero byte is true, as liblcm's C decoder treats it.
+    pub fn bool(&mut self, field: &'static str) -> Result<bool, DecodeError> {
+        Ok(self.u8(field)? != 0)
+    }
+
+    /// Reads a `string`, requiring the NUL terminator and UTF-8.
+    pub fn string(&mut self, field: &'static str) -> Result<String, DecodeError> {
+        let offset = self.pos;
+        let len = self.i32(field)?;
+        if len <= 0 {
+            return Err(DecodeError::BadString {
+                field,
+                offset,
+                why: "length is not positive",
+            });
+        }
+        let len = len as usize;
+        if len > self.remaining() {
+            return Err(DecodeError::AbsurdLength {
+                field,
+                offset,
+                len: len as i64,
+                have: self.remaining(),
+            });
+        }
+        let bytes = self.take(field, len)?;
+        let (text, nul) = bytes.split_at(len - 1);
+        if nul != [0] {
+            return Err(DecodeError::BadString {
+                field,
+                offset,
+                why: "no NUL terminator",
+            });
+        }
+        if text.contains(&0) {
+            return Err(DecodeError::BadString {
+                field,
+                offset,
+                why: "NUL inside the string",
+            });
+        }
+        String::from_utf8(text.to_vec()).map_err(|_| DecodeError::BadString {
+            field,
+            offset,
+            why: "not UTF-8",
+        })
+    }
+
+    /// Validates a variable array length read earlier, before its elements are allocated:
+    /// non-negative, and not more elements than the remaining bytes can hold at `min_element_size`
+    /// bytes each (or [`MAX_EMPTY_ELEMENTS`] when elements may be empty).
+    pub fn array_len(
+        &mut self,
+        field: &'static str,
+        len: i64,
+        min_element_size: usize,
+    ) -> Result<usize, DecodeError> {
+        let offset = self.pos;
+        if len < 0 {
+            return Err(DecodeError::NegativeLength { field, offset, len });
+        }
+        let n = usize::try_from(len).map_err(|_| DecodeError::AbsurdLength {
+            field,
+            offset,
+            len,
+            have: self.remaining(),
+        })?;
+        let fits = if min_element_size == 0 {
+            n <= MAX_EMPTY_ELEMENTS.max(self.remaining())
+        } else {
+            n.checked_mul(min_element_size)
+                .is_some_and(|b| b <= self.remaining())
+        };
+        if fits {
+            Ok(n)
+        } else {
+            Err(DecodeError::AbsurdLength {
+                field,
+                offset,
+                len,
+                have: self.remaining(),
+            })
+        }
+    }
+
+    /// Decodes a nested struct with `f`, counting the nesting depth.
+    pub fn nested<T>(
+        &mut self,
+        field: &'static str,
+        f: impl FnOnce(&mut Self) -> Result<T, DecodeError>,
+    ) -> Result<T, DecodeError> {
+        if self.depth >= MAX_NESTING_DEPTH {
+            return Err(DecodeError::TooDeep {
+                field,
+                offset: self.pos,
+            });
+        }
+        self.depth += 1;
+        let r = f(self);
+        self.depth -= 1;
+        r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn strings_follow_the_length_with_nul_rule() {
+        let mut buf = Vec::new();
+        Writer::new(&mut buf).string("s", "core").unwrap();
+        assert_eq!(buf, [0, 0, 0, 5, b'c', b'o', b'r', b'e', 0]);
+        assert_eq!(Reader::new(&buf).string("s").unwrap(), "core");
+        assert!(matches!(
+            Reader::new(&buf[..8]).string("s"),
+            Err(DecodeError::AbsurdLength { .. })
+        ));
+        let mut no_nul = buf.clone();
+        no_nul[8] = b'!';
+        assert!(matches!(
+            Reader::new(&no_nul).string("s"),
+            Err(DecodeError::BadString { .. })
+        ));
+        assert!(matches!(
+            Reader::new(&[0, 0, 0, 0]).string("s"),
+            Err(DecodeError::BadString { .. })
+        ));
+        assert_eq!(
+            Writer::new(&mut Vec::new()).string("s", "a\0b"),
+            Err(EncodeError::NulInString { field: "s" })
+        );
+    }
+
+    #[test]
+    fn array_lengths_are_bounded_by_the_input() {
+        let mut r = Reader::new(&[0u8; 16]);
+        assert_eq!(r.array_len("a", 2, 8), Ok(2));
+        assert!(matches!(
+            r.array_len("a", 3, 8),
+            Err(DecodeError::AbsurdLength { .. })
+        ));
+        assert!(matches!(
+            r.array_len("a", -1, 8),
+            Err(DecodeError::NegativeLength { .. })
+        ));
+        assert!(matches!(
+            r.array_len("a", i64::MAX, 8),
+            Err(DecodeError::AbsurdLength { .. })
+        ));
+        assert_eq!(r.array_len("a", 1000, 0), Ok(1000));
+        assert!(r.array_len("a", 1 << 40, 0).is_err());
+    }
+
+    #[test]
+    fn truncation_names_field_and_offset() {
+        let mut r = Reader::new(&[1, 2, 3]);
+        assert_eq!(r.i16("x").unwrap(), 0x0102);
+        assert_eq!(
+            r.i32("y"),
+            Err(DecodeError::Truncated {
+                field: "y",
+                offset: 2,
+                need: 4,
+                have: 1
+            })
+        );
+    }
+}
