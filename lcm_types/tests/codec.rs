@@ -49,6 +49,14 @@ fn golden_message() -> hrc::Telemetry {
 }
 
 #[test]
+fn constants_carry_their_values() {
+    assert_eq!(
+        (hrc::Telemetry::MODE_IDLE, hrc::Telemetry::MODE_RUN),
+        (0, 1)
+    );
+}
+
+#[test]
 fn encodes_the_notes_golden_bytes() {
     let bytes = golden_message().encode().unwrap();
     assert_eq!(bytes.len(), 117);
