@@ -7,6 +7,7 @@
 //! Protocols are written sans-IO (types → codec → state machine taking `now`) with a thin
 //! transport over std sockets and threads on top.
 
+pub mod lcm;
 pub mod queue;
 pub mod report;
 pub mod rt;

@@ -1,0 +1,53 @@
+//! LCM for the legacy lab stack: serocs publishes its telemetry as `serocs.*` LCM messages
+//! (types generated from `lcm_types/lcm/*.lcm`) and receives the human's wrist and action from a
+//! tracker. Written in Rust end to end because no Rust LCM crate is usable.
+//!
+//! Layers, sans-IO first:
+//! - [`url`]: `udpm://` URLs, `LCM_DEFAULT_URL`, the default URL.
+//! - [`packet`]: LC02/LC03 datagram codec and liblcm's fragmentation rule.
+//! - [`reassembly`]: bounded fragment reassembly keyed by (sender, sequence), time as input.
+//! - [`eventlog`]: the `.lcmlog` reader and writer.
+//! - [`transport`]: UDP multicast sockets set up as liblcm does.
+//! - [`publisher`]: a thread fed by a drop-oldest queue, so publishing never blocks the loop.
+//! - [`subscriber`]: the human input thread.
+//! - [`telemetry`]: the mapping between the cell's telemetry record and the messages.
+//!
+//! See `docs/lcm.md` for watching serocs in lcm-spy and recording it with lcm-logger.
+
+pub mod eventlog;
+pub mod packet;
+pub mod publisher;
+pub mod reassembly;
+pub mod subscriber;
+pub mod telemetry;
+pub mod transport;
+pub mod url;
+
+pub use eventlog::{Event, EventLogReader, EventLogWriter};
+pub use publisher::{Batch, LcmPublisher, PublisherConfig, PublisherStats};
+pub use subscriber::{HumanInputSubscriber, SubscriberStats};
+pub use telemetry::{HumanSample, TelemetryMessages, channel};
+pub use transport::{Lcm, LcmReceiver, LcmSender, Message, PublishError, ReceiveStats};
+pub use url::{DEFAULT_URL, LcmUrl, UrlError};
+
+use serocs_control::telemetry::Telemetry;
+
+/// The telemetry publisher `serocs run` uses: [`LcmPublisher`] over [`Telemetry`] records with
+/// the [`telemetry`] mapping.
+pub type TelemetryPublisher = LcmPublisher<Telemetry>;
+
+impl LcmPublisher<Telemetry> {
+    /// Starts a telemetry publisher on `url` whose queue holds `capacity` records.
+    pub fn spawn_telemetry(url: &LcmUrl, capacity: usize) -> std::io::Result<Self> {
+        Self::spawn_telemetry_with(PublisherConfig {
+            url: Some(*url),
+            capacity,
+            log_path: None,
+        })
+    }
+
+    /// Starts a telemetry publisher with a full configuration (network and/or `.lcmlog`).
+    pub fn spawn_telemetry_with(config: PublisherConfig) -> std::io::Result<Self> {
+        Self::spawn(config, Box::new(telemetry::encode_telemetry))
+    }
+}

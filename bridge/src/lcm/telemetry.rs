@@ -1,0 +1,435 @@
+//! The one place that maps the cell's [`Telemetry`] record to serocs' LCM messages and channels,
+//! and the human input channel back to observations.
+//!
+//! Times: `utime` is the cell time of the tick in microseconds (the cell's own clock, which the
+//! driver starts at 0), not the Unix epoch; the `.lcmlog` event timestamps carry wall-clock time.
+
+use nalgebra::Vector3;
+use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, Telemetry, fault};
+use serocs_lcm_types::EncodeError;
+use serocs_lcm_types::serocs::{
+    Faults, HumanInput, HumanObservation, HumanState, LinkHealth, Plan, Prediction, RobotCommand,
+    RobotState, Safety, Timing, Vec3,
+};
+
+use super::publisher::{Batch, PublisherStats};
+
+/// Channel names, one per message.
+pub mod channel {
+    /// `serocs.human_observation_t`: the raw human observation.
+    pub const HUMAN: &str = "SEROCS_HUMAN";
+    /// `serocs.human_state_t`: the filtered human state.
+    pub const HUMAN_FILTERED: &str = "SEROCS_HUMAN_FILTERED";
+    /// `serocs.prediction_t`: the predicted wrist trajectory.
+    pub const PREDICTION: &str = "SEROCS_PREDICTION";
+    /// `serocs.robot_state_t`: measured joints.
+    pub const ROBOT_STATE: &str = "SEROCS_ROBOT_STATE";
+    /// `serocs.robot_command_t`: commanded joints.
+    pub const ROBOT_COMMAND: &str = "SEROCS_ROBOT_COMMAND";
+    /// `serocs.plan_t`: the current CFS plan.
+    pub const PLAN: &str = "SEROCS_PLAN";
+    /// `serocs.safety_t`: safety index, active constraints, closest points.
+    pub const SAFETY: &str = "SEROCS_SAFETY";
+    /// `serocs.timing_t`: loop timing and LCM drop counters.
+    pub const TIMING: &str = "SEROCS_TIMING";
+    /// `serocs.faults_t`: fault flags and counts.
+    pub const FAULTS: &str = "SEROCS_FAULTS";
+    /// `serocs.link_health_t`: controller link health.
+    pub const LINK: &str = "SEROCS_LINK";
+    /// `serocs.human_input_t`, received: wrist and action from an external tracker.
+    pub const HUMAN_INPUT: &str = "SEROCS_HUMAN_INPUT";
+    /// Every channel serocs publishes, in publishing order.
+    pub const PUBLISHED: [&str; 10] = [
+        HUMAN,
+        HUMAN_FILTERED,
+        PREDICTION,
+        ROBOT_STATE,
+        ROBOT_COMMAND,
+        PLAN,
+        SAFETY,
+        TIMING,
+        FAULTS,
+        LINK,
+    ];
+}
+
+fn v3(v: &Vector3<f64>) -> Vec3 {
+    Vec3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
+    }
+}
+
+fn utime(t: f64) -> i64 {
+    // `as` saturates for out-of-range and maps NaN to 0.
+    (t * 1e6).round() as i64
+}
+
+fn sat(v: u64) -> i64 {
+    i64::try_from(v).unwrap_or(i64::MAX)
+}
+
+fn sat32(v: u32) -> i32 {
+    i32::try_from(v).unwrap_or(i32::MAX)
+}
+
+/// The LCM messages of one tick.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TelemetryMessages {
+    /// For [`channel::HUMAN`].
+    pub human: HumanObservation,
+    /// For [`channel::HUMAN_FILTERED`].
+    pub human_state: HumanState,
+    /// For [`channel::PREDICTION`].
+    pub prediction: Prediction,
+    /// For [`channel::ROBOT_STATE`].
+    pub robot_state: RobotState,
+    /// For [`channel::ROBOT_COMMAND`].
+    pub robot_command: RobotCommand,
+    /// For [`channel::PLAN`].
+    pub plan: Plan,
+    /// For [`channel::SAFETY`].
+    pub safety: Safety,
+    /// For [`channel::TIMING`].
+    pub timing: Timing,
+    /// For [`channel::FAULTS`].
+    pub faults: Faults,
+    /// For [`channel::LINK`].
+    pub link: LinkHealth,
+}
+
+impl TelemetryMessages {
+    /// Maps one record. `lcm` are the publisher's counters, published in `timing_t`.
+    pub fn from_telemetry(t: &Telemetry, lcm: &PublisherStats) -> Self {
+        let (ut, tick) = (utime(t.t), sat(t.tick));
+        let h = &t.human;
+        let p = &t.prediction;
+        let m = p.horizon.min(MAX_PREDICTION_STEPS);
+        let r = &t.robot;
+        let plan = &t.plan;
+        let n = plan.len.min(MAX_PLAN_POINTS);
+        let s = &t.safety;
+        let dof = r.q.len();
+        Self {
+            human: HumanObservation {
+                utime: ut,
+                tick,
+                tracked: h.tracked,
+                wrist: v3(&h.wrist_raw),
+                has_elbow: h.elbow.is_some(),
+                elbow: h.elbow.as_ref().map(v3).unwrap_or_default(),
+                action: sat32(h.action),
+                age: h.age,
+                observations: sat(h.observations),
+                rejected: sat(h.rejected),
+            },
+            human_state: HumanState {
+                utime: ut,
+                tick,
+                filtered: h.wrist_filtered.is_some(),
+                wrist: h.wrist_filtered.as_ref().map(v3).unwrap_or_default(),
+                velocity: v3(&h.velocity),
+                margin: h.margin,
+            },
+            prediction: Prediction {
+                utime: ut,
+                tick,
+                predictor: p.predictor.to_string(),
+                valid: p.valid,
+                step: p.step,
+                horizon: m as i32,
+                points: p.points[..m].iter().map(v3).collect(),
+                has_uncertainty: p.has_uncertainty,
+                std_dev: p.std_dev[..m].to_vec(),
+                has_realised_error: p.realised_error.is_some(),
+                realised_error: p.realised_error.unwrap_or(0.0),
+            },
+            robot_state: RobotState {
+                utime: ut,
+                tick,
+                n_joints: dof as i32,
+                joint_names: r.joint_names.iter().map(|s| s.to_string()).collect(),
+                q: r.q.to_vec(),
+                qd: r.qd.to_vec(),
+                state_age: r.state_age,
+                flange: v3(&r.flange),
+                target_distance: r.target_distance,
+                task_phase: sat32(r.task_phase),
+                task_cycles: sat32(r.task_cycles),
+            },
+            robot_command: RobotCommand {
+                utime: ut,
+                tick,
+                n_joints: dof as i32,
+                q: r.q_cmd.to_vec(),
+                qd: r.qd_cmd.to_vec(),
+            },
+            plan: Plan {
+                utime: ut,
+                tick,
+                revision: sat(plan.revision),
+                t0: plan.t0,
+                dt: plan.dt,
+                n_points: n as i32,
+                n_joints: dof as i32,
+                q: plan.q[..n].iter().map(|j| j.to_vec()).collect(),
+                flange: plan.flange[..n].iter().map(v3).collect(),
+                converged: plan.converged,
+                iterations: sat32(plan.iterations),
+                cost: plan.cost,
+                replanned: plan.replanned,
+                replans: sat(plan.replans),
+            },
+            safety: Safety {
+                utime: ut,
+                tick,
+                phi_max: s.phi_max,
+                min_distance: s.min_distance,
+                active_constraints: sat32(s.active_constraints),
+                intervened: s.intervened,
+                fallback: s.fallback,
+                closest_robot: v3(&s.closest_robot),
+                closest_human: v3(&s.closest_human),
+                closest_link: sat32(s.closest_link),
+                interventions: sat(s.interventions),
+            },
+            timing: Timing {
+                utime: ut,
+                tick,
+                period: t.timing.period,
+                compute: t.timing.compute,
+                jitter: t.timing.jitter,
+                deadline_misses: sat(t.timing.deadline_misses),
+                lcm_dropped: sat(lcm.queue.dropped),
+                lcm_send_errors: sat(lcm.errors),
+            },
+            faults: Faults {
+                utime: ut,
+                tick,
+                active: t.faults.active as i32,
+                n_kinds: fault::COUNT as i32,
+                names: fault::NAMES.iter().map(|s| s.to_string()).collect(),
+                raised: t.faults.raised.iter().map(|&c| sat(c)).collect(),
+            },
+            link: LinkHealth {
+                utime: ut,
+                tick,
+                connected: t.link.connected,
+                state_age: t.link.state_age,
+                point_in_flight: t.link.point_in_flight,
+                points_acked: sat(t.link.points_acked),
+                ack_timeouts: sat(t.link.ack_timeouts),
+                points_rejected: sat(t.link.points_rejected),
+                reconnects: sat(t.link.reconnects),
+                motion_possible: t.link.motion_possible,
+            },
+        }
+    }
+
+    /// Encodes every message for its channel, in [`channel::PUBLISHED`] order.
+    pub fn encode_into(&self, batch: &mut Batch) -> Result<(), EncodeError> {
+        batch.push(channel::HUMAN, &self.human)?;
+        batch.push(channel::HUMAN_FILTERED, &self.human_state)?;
+        batch.push(channel::PREDICTION, &self.prediction)?;
+        batch.push(channel::ROBOT_STATE, &self.robot_state)?;
+        batch.push(channel::ROBOT_COMMAND, &self.robot_command)?;
+        batch.push(channel::PLAN, &self.plan)?;
+        batch.push(channel::SAFETY, &self.safety)?;
+        batch.push(channel::TIMING, &self.timing)?;
+        batch.push(channel::FAULTS, &self.faults)?;
+        batch.push(channel::LINK, &self.link)
+    }
+}
+
+/// Maps and encodes one record: the [`Mapper`](super::publisher::Mapper) of the telemetry
+/// publisher.
+pub fn encode_telemetry(
+    t: &Telemetry,
+    lcm: &PublisherStats,
+    batch: &mut Batch,
+) -> Result<(), EncodeError> {
+    TelemetryMessages::from_telemetry(t, lcm).encode_into(batch)
+}
+
+/// One human sample received from a tracker over LCM.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HumanSample {
+    /// Capture time on the cell clock, seconds.
+    pub t: f64,
+    /// Right wrist, `base_link`, metres.
+    pub wrist: Vector3<f64>,
+    /// Elbow, when the tracker measured it.
+    pub elbow: Option<Vector3<f64>>,
+    /// Action label, `None` when the tracker sent `ACTION_UNKNOWN` (or any negative value).
+    pub action: Option<u32>,
+}
+
+/// Why a received `human_input_t` was refused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum HumanInputError {
+    /// A coordinate is NaN or infinite.
+    #[error("human input holds a non-finite coordinate")]
+    NonFinite,
+}
+
+impl HumanSample {
+    /// Converts a message. `origin_utime` is the Unix time, in microseconds, of cell time 0:
+    /// the tracker stamps samples in Unix time, the cell counts from its start.
+    pub fn from_message(m: &HumanInput, origin_utime: i64) -> Result<Self, HumanInputError> {
+        let wrist = Vector3::new(m.wrist.x, m.wrist.y, m.wrist.z);
+        let elbow = m
+            .has_elbow
+            .then(|| Vector3::new(m.elbow.x, m.elbow.y, m.elbow.z));
+        if !wrist
+            .iter()
+            .chain(elbow.iter().flatten())
+            .all(|c| c.is_finite())
+        {
+            return Err(HumanInputError::NonFinite);
+        }
+        Ok(Self {
+            t: (m.utime.saturating_sub(origin_utime)) as f64 * 1e-6,
+            wrist,
+            elbow,
+            action: u32::try_from(m.action).ok(),
+        })
+    }
+
+    /// The sample as the cell's observation type; an unknown action becomes `fallback_action`.
+    pub fn to_observation(
+        &self,
+        fallback_action: u32,
+    ) -> serocs_control::sim::sensing::Observation {
+        serocs_control::sim::sensing::Observation {
+            t_capture: self.t,
+            wrist: self.wrist,
+            elbow: self.elbow,
+            action: self.action.unwrap_or(fallback_action),
+        }
+    }
+}
+
+/// The message a tracker sends for a sample (the inverse of [`HumanSample::from_message`]).
+pub fn human_input_message(sample: &HumanSample, origin_utime: i64) -> HumanInput {
+    HumanInput {
+        utime: origin_utime.saturating_add(utime(sample.t)),
+        wrist: v3(&sample.wrist),
+        has_elbow: sample.elbow.is_some(),
+        elbow: sample.elbow.as_ref().map(v3).unwrap_or_default(),
+        action: sample.action.map_or(HumanInput::ACTION_UNKNOWN, sat32),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serocs_lcm_types::LcmType;
+
+    fn record() -> Telemetry {
+        let names = [
+            "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
+        ];
+        let mut t = Telemetry::empty(names, "lr-rls");
+        t.t = 12.345678;
+        t.tick = 1543;
+        t.human.elbow = Some(Vector3::new(1.0, -0.1, 0.4));
+        t.human.action = 2;
+        t.prediction.horizon = 5;
+        t.prediction.points[4] = Vector3::new(0.7, 0.1, 0.3);
+        t.prediction.std_dev[4] = 0.02;
+        t.prediction.realised_error = Some(0.031);
+        t.robot.q = [0.1, 0.2, 0.3, 0.4, 0.5, 0.6];
+        t.robot.qd_cmd[5] = -0.25;
+        t.plan.len = 64;
+        t.plan.q[63][2] = 1.25;
+        t.plan.flange[63] = Vector3::new(0.5, 0.38, 0.16);
+        t.faults.update(fault::HUMAN_STALE | fault::LCM_DOWN);
+        t
+    }
+
+    #[test]
+    fn maps_every_field_group() {
+        let stats = PublisherStats {
+            errors: 3,
+            ..Default::default()
+        };
+        let m = TelemetryMessages::from_telemetry(&record(), &stats);
+        assert_eq!((m.human.utime, m.human.tick), (12_345_678, 1543));
+        assert!(m.human.has_elbow && m.human.action == 2);
+        assert_eq!(m.prediction.horizon, 5);
+        assert_eq!(
+            m.prediction.points[4],
+            Vec3 {
+                x: 0.7,
+                y: 0.1,
+                z: 0.3
+            }
+        );
+        assert_eq!(m.prediction.std_dev[4], 0.02);
+        assert!(m.prediction.has_realised_error && m.prediction.realised_error == 0.031);
+        assert_eq!(m.robot_state.joint_names[5], "joint_6");
+        assert_eq!(m.robot_state.q[2], 0.3);
+        assert_eq!(m.robot_command.qd[5], -0.25);
+        assert_eq!(
+            (m.plan.n_points, m.plan.q.len(), m.plan.q[63][2]),
+            (64, 64, 1.25)
+        );
+        assert_eq!(m.plan.flange[63].y, 0.38);
+        assert_eq!(
+            m.faults.active,
+            (fault::HUMAN_STALE | fault::LCM_DOWN) as i32
+        );
+        assert_eq!(m.faults.raised[2], 1);
+        assert_eq!(m.faults.names[9], "lcm_down");
+        assert_eq!(m.timing.lcm_send_errors, 3);
+        assert!(m.safety.min_distance.is_infinite());
+        let mut batch = Batch::default();
+        m.encode_into(&mut batch).unwrap();
+        let chans: Vec<_> = batch.iter().map(|(c, _)| c).collect();
+        assert_eq!(chans, channel::PUBLISHED);
+        let (_, plan_bytes) = batch.iter().nth(5).unwrap();
+        assert_eq!(Plan::decode(plan_bytes).unwrap(), m.plan);
+    }
+
+    #[test]
+    fn human_input_round_trips_and_refuses_nan() {
+        let s = HumanSample {
+            t: 1.5,
+            wrist: Vector3::new(0.8, 0.0, 0.3),
+            elbow: None,
+            action: Some(3),
+        };
+        let origin = 1_765_000_000_000_000;
+        let m = human_input_message(&s, origin);
+        assert_eq!(m.utime, origin + 1_500_000);
+        assert_eq!(HumanSample::from_message(&m, origin).unwrap(), s);
+        let unknown = HumanInput {
+            action: HumanInput::ACTION_UNKNOWN,
+            ..m.clone()
+        };
+        assert_eq!(
+            HumanSample::from_message(&unknown, origin).unwrap().action,
+            None
+        );
+        assert_eq!(
+            HumanSample::from_message(&unknown, origin)
+                .unwrap()
+                .to_observation(0)
+                .action,
+            0
+        );
+        let bad = HumanInput {
+            wrist: Vec3 {
+                x: f64::NAN,
+                y: 0.0,
+                z: 0.0,
+            },
+            ..m
+        };
+        assert_eq!(
+            HumanSample::from_message(&bad, origin),
+            Err(HumanInputError::NonFinite)
+        );
+    }
+}
