@@ -30,6 +30,9 @@ pub use telemetry::{HumanSample, TelemetryMessages, channel};
 pub use transport::{Lcm, LcmReceiver, LcmSender, Message, PublishError, ReceiveStats};
 pub use url::{DEFAULT_URL, LcmUrl, UrlError};
 
+/// The generated message types and their codec (crate `serocs-lcm-types`).
+pub use serocs_lcm_types as types;
+
 use serocs_control::telemetry::Telemetry;
 
 /// The telemetry publisher `serocs run` uses: [`LcmPublisher`] over [`Telemetry`] records with
