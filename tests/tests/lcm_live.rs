@@ -70,6 +70,33 @@ fn rust_to_rust_fragmented_on_loopback_multicast() {
     assert_eq!(lcm.receiver.stats().reassembly.completed, 1);
 }
 
+#[test]
+fn self_test_and_garbage_datagrams_are_counted_and_skipped() {
+    let url = LcmUrl::parse(&url(7687)).unwrap();
+    let mut lcm = Lcm::new(&url).unwrap();
+    let raw = std::net::UdpSocket::bind("0.0.0.0:0").unwrap();
+    raw.set_multicast_ttl_v4(0).unwrap();
+    let mut got = None;
+    for _ in 0..20 {
+        lcm.publish("LCM_SELF_TEST", b"lcm self test").unwrap();
+        raw.send_to(b"LC02\0\0\0\x01no-nul-terminator", url.group)
+            .unwrap();
+        raw.send_to(b"XXXXjunk", url.group).unwrap();
+        lcm.publish("REAL", b"payload").unwrap();
+        if let Some(m) = lcm.recv_timeout(Duration::from_millis(200)).unwrap() {
+            got = Some(m);
+            break;
+        }
+    }
+    let m = got.expect("nothing arrived");
+    assert_eq!(
+        (m.channel.as_str(), m.payload.as_slice()),
+        ("REAL", b"payload".as_slice())
+    );
+    let stats = lcm.receiver.stats();
+    assert!(stats.self_test >= 1 && stats.malformed >= 2, "{stats:?}");
+}
+
 const PY_SUBSCRIBER: &str = r#"
 import sys, select, time, lcm
 from serocs import *

@@ -160,7 +160,9 @@ impl Reassembler {
     ) -> Option<Reassembled> {
         self.expire(now);
         let size = f.payload_size as usize;
-        if size > self.limits.max_message_size || size > self.limits.max_total_bytes {
+        let words = usize::from(f.n_fragments).div_ceil(64);
+        let footprint = size + words * 8;
+        if size > self.limits.max_message_size || footprint > self.limits.max_total_bytes {
             self.stats.rejected_fragments += 1;
             return None;
         }
@@ -181,8 +183,6 @@ impl Reassembler {
                     self.remove(i);
                     self.stats.rejected_fragments += 1;
                 }
-                let words = usize::from(f.n_fragments).div_ceil(64);
-                let footprint = size + words * 8;
                 while !self.partials.is_empty()
                     && (self.partials.len() >= self.limits.max_partial
                         || self.total_bytes + footprint > self.limits.max_total_bytes)
