@@ -146,6 +146,7 @@ fn c_times(msgs: &[(&'static str, Vec<u8>)]) -> Option<Vec<(String, f64, f64)>> 
         .args(&files)
         .status();
     if !ok.is_ok_and(|s| s.success()) {
+        eprintln!("lcm bench: lcm-gen failed or is missing");
         return None;
     }
     let mut prog = String::from(
@@ -159,9 +160,9 @@ fn c_times(msgs: &[(&'static str, Vec<u8>)]) -> Option<Vec<(String, f64, f64)>> 
     }
     // The same method as time_ns: double until 20 ms, x5, median of 5 runs.
     prog.push_str(
-        "#define TIME(RESULT, BODY) do { long it = 1; for (;;) { double t0 = now(); for (long i = 0; i < it; i++) { BODY; }\n\
-           if (now() - t0 > 20e6) break; it *= 2; } it *= 5; double r[5];\n\
-           for (int k = 0; k < 5; k++) { double t0 = now(); for (long i = 0; i < it; i++) { BODY; } r[k] = (now() - t0) / it; }\n\
+        "#define TIME(RESULT, BODY) do { long it = 1; for (;;) { double t0 = now(); for (long i = 0; i < it; i++) { BODY; } \\\n\
+           if (now() - t0 > 20e6) break; it *= 2; } it *= 5; double r[5]; \\\n\
+           for (int k = 0; k < 5; k++) { double t0 = now(); for (long i = 0; i < it; i++) { BODY; } r[k] = (now() - t0) / it; } \\\n\
            qsort(r, 5, sizeof r[0], cmp); RESULT = r[2]; } while (0)\n\
          int main(int argc, char **argv) { (void)argc; char path[4096];\n",
     );
@@ -188,10 +189,14 @@ fn c_times(msgs: &[(&'static str, Vec<u8>)]) -> Option<Vec<(String, f64, f64)>> 
         .arg(dir.path().join("bench.c"))
         .arg("-I")
         .arg(&c);
-    for (name, _) in msgs {
-        cc.arg(c.join(format!("serocs_{name}.c")));
+    for entry in std::fs::read_dir(&c).ok()? {
+        let path = entry.ok()?.path();
+        if path.extension().is_some_and(|x| x == "c") {
+            cc.arg(path);
+        }
     }
     if !cc.arg("-llcm").status().is_ok_and(|s| s.success()) {
+        eprintln!("lcm bench: the C baseline did not build");
         return None;
     }
     let out = Command::new(&exe).arg(dir.path()).output().ok()?;
@@ -213,7 +218,7 @@ fn c_times(msgs: &[(&'static str, Vec<u8>)]) -> Option<Vec<(String, f64, f64)>> 
 fn ratio_table() {
     let msgs = messages();
     let Some(c) = c_times(&msgs) else {
-        eprintln!("lcm bench: lcm-gen, gcc or liblcm-dev missing: no C baseline");
+        eprintln!("lcm bench: no C baseline (needs lcm-gen, gcc and liblcm-dev)");
         return;
     };
     println!(
@@ -264,7 +269,7 @@ fn latency_table() {
     big.flange = vec![Vec3::default(); 3000];
     let big = big.encode().unwrap();
     println!(
-        "\n| message | bytes | datagrams | LCM median µs | LCM p99 µs | raw UDP median µs | ratio LCM/UDP |"
+        "\n| message | bytes | datagrams | LCM median µs | LCM p99 µs | unicast UDP median µs | ratio LCM/UDP |"
     );
     println!("|---|---:|---:|---:|---:|---:|---:|");
     let mut buf = vec![0u8; 65536];

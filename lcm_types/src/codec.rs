@@ -164,6 +164,48 @@ impl<'a> Writer<'a> {
     pub fn u8(&mut self, v: u8) {
         self.buf.push(v);
     }
+    /// Writes an array of `int8_t`.
+    pub fn i8_slice(&mut self, v: &[i8]) {
+        self.buf.extend(v.iter().map(|&x| x as u8));
+    }
+    /// Writes an array of `int16_t`.
+    pub fn i16_slice(&mut self, v: &[i16]) {
+        self.buf.reserve(v.len() * 2);
+        v.iter()
+            .for_each(|x| self.buf.extend_from_slice(&x.to_be_bytes()));
+    }
+    /// Writes an array of `int32_t`.
+    pub fn i32_slice(&mut self, v: &[i32]) {
+        self.buf.reserve(v.len() * 4);
+        v.iter()
+            .for_each(|x| self.buf.extend_from_slice(&x.to_be_bytes()));
+    }
+    /// Writes an array of `int64_t`.
+    pub fn i64_slice(&mut self, v: &[i64]) {
+        self.buf.reserve(v.len() * 8);
+        v.iter()
+            .for_each(|x| self.buf.extend_from_slice(&x.to_be_bytes()));
+    }
+    /// Writes an array of `float`.
+    pub fn f32_slice(&mut self, v: &[f32]) {
+        self.buf.reserve(v.len() * 4);
+        v.iter()
+            .for_each(|x| self.buf.extend_from_slice(&x.to_be_bytes()));
+    }
+    /// Writes an array of `double`.
+    pub fn f64_slice(&mut self, v: &[f64]) {
+        self.buf.reserve(v.len() * 8);
+        v.iter()
+            .for_each(|x| self.buf.extend_from_slice(&x.to_be_bytes()));
+    }
+    /// Writes an array of `byte`.
+    pub fn u8_slice(&mut self, v: &[u8]) {
+        self.buf.extend_from_slice(v);
+    }
+    /// Writes an array of `boolean`.
+    pub fn bool_slice(&mut self, v: &[bool]) {
+        self.buf.extend(v.iter().map(|&x| u8::from(x)));
+    }
     /// Writes a `string`: int32 length including the NUL, the bytes, the NUL.
     pub fn string(&mut self, field: &'static str, s: &str) -> Result<(), EncodeError> {
         if s.as_bytes().contains(&0) {
@@ -217,6 +259,43 @@ macro_rules! read_be {
     };
 }
 
+macro_rules! read_be_array {
+    ($vec:ident, $arr:ident, $t:ty, $n:expr, $what:expr) => {
+        #[doc = concat!("Reads `n` ", $what, " values, bounds-checked once.")]
+        pub fn $vec(&mut self, field: &'static str, n: usize) -> Result<Vec<$t>, DecodeError> {
+            let bytes = n.checked_mul($n).ok_or(DecodeError::AbsurdLength {
+                field,
+                offset: self.pos,
+                len: n as i64,
+                have: self.remaining(),
+            })?;
+            let b = self.take(field, bytes)?;
+            Ok(b.chunks_exact($n)
+                .map(|c| {
+                    let mut a = [0u8; $n];
+                    a.copy_from_slice(c);
+                    <$t>::from_be_bytes(a)
+                })
+                .collect())
+        }
+
+        #[doc = concat!("Reads a fixed array of ", $what, " values, bounds-checked once.")]
+        pub fn $arr<const N: usize>(
+            &mut self,
+            field: &'static str,
+        ) -> Result<[$t; N], DecodeError> {
+            let b = self.take(field, N * $n)?;
+            let mut out = [<$t>::default(); N];
+            for (o, c) in out.iter_mut().zip(b.chunks_exact($n)) {
+                let mut a = [0u8; $n];
+                a.copy_from_slice(c);
+                *o = <$t>::from_be_bytes(a);
+            }
+            Ok(out)
+        }
+    };
+}
+
 impl<'a> Reader<'a> {
     /// A reader over `buf`, starting at its first byte.
     pub fn new(buf: &'a [u8]) -> Self {
@@ -264,6 +343,27 @@ impl<'a> Reader<'a> {
     read_be!(f32, f32, 4, "Reads a `float`.");
     read_be!(f64, f64, 8, "Reads a `double`.");
     read_be!(u8, u8, 1, "Reads a `byte`.");
+
+    read_be_array!(i8_vec, i8_array, i8, 1, "`int8_t`");
+    read_be_array!(i16_vec, i16_array, i16, 2, "`int16_t`");
+    read_be_array!(i32_vec, i32_array, i32, 4, "`int32_t`");
+    read_be_array!(i64_vec, i64_array, i64, 8, "`int64_t`");
+    read_be_array!(f32_vec, f32_array, f32, 4, "`float`");
+    read_be_array!(f64_vec, f64_array, f64, 8, "`double`");
+    read_be_array!(u8_vec, u8_array, u8, 1, "`byte`");
+
+    /// Reads `n` `boolean`s (non-zero is true).
+    pub fn bool_vec(&mut self, field: &'static str, n: usize) -> Result<Vec<bool>, DecodeError> {
+        Ok(self.u8_vec(field, n)?.into_iter().map(|b| b != 0).collect())
+    }
+
+    /// Reads `N` `boolean`s (non-zero is true).
+    pub fn bool_array<const N: usize>(
+        &mut self,
+        field: &'static str,
+    ) -> Result<[bool; N], DecodeError> {
+        Ok(self.u8_array::<N>(field)?.map(|b| b != 0))
+    }
 
     /// Reads a `boolean`. Any non-zero byte is true, as liblcm's C decoder treats it.
     pub fn bool(&mut self, field: &'static str) -> Result<bool, DecodeError> {

@@ -390,6 +390,22 @@ fn emit_encode(
                 );
             }
         },
+        Some(d) if dims.len() == 1 && is_bulk(ty) => {
+            let place = match expr.strip_prefix('&') {
+                Some(p) => format!("&{p}"),
+                None => expr.to_string(),
+            };
+            if let Dim::Var(len) = d {
+                let _ = writeln!(
+                    out,
+                    "{indent}w.check_len({field:?}, i64::from(self.{}), {}.len())?;",
+                    field_ident(len),
+                    expr.trim_start_matches('&')
+                );
+            }
+            let TypeRef::Primitive(p) = ty else { return };
+            let _ = writeln!(out, "{indent}w.{}_slice({place});", prim_method(*p));
+        }
         Some(d) => {
             if let Dim::Var(len) = d {
                 let _ = writeln!(
@@ -472,8 +488,26 @@ fn size_expr(
     }
 }
 
+/// Whether an innermost array of this type is read and written in one bulk call.
+fn is_bulk(ty: &TypeRef) -> bool {
+    matches!(ty, TypeRef::Primitive(p) if *p != Primitive::String)
+}
+
 fn decode_expr(ctx: &Ctx<'_>, ty: &TypeRef, dims: &[Dim], level: usize, field: &str) -> String {
     let rt = ctx.rt;
+    if dims.len() == 1
+        && let TypeRef::Primitive(p) = ty
+        && is_bulk(ty)
+    {
+        let m = prim_method(*p);
+        return match &dims[0] {
+            Dim::Const(n, _) => format!("r.{m}_array::<{n}>({field:?})?"),
+            Dim::Var(len) => format!(
+                "{{ let n{level} = r.array_len({field:?}, i64::from(m_{len}), {})?; r.{m}_vec({field:?}, n{level})? }}",
+                p.min_wire_size()
+            ),
+        };
+    }
     match dims.first() {
         None => match ty {
             TypeRef::Primitive(p) => format!("r.{}({field:?})?", prim_method(*p)),
