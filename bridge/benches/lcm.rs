@@ -23,11 +23,12 @@ use serocs_bridge::lcm::types::serocs::*;
 use serocs_bridge::lcm::{LcmReceiver, LcmSender, LcmUrl, PublisherStats};
 use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, Telemetry};
 
+fn joint_names() -> Vec<String> {
+    (1..=6).map(|i| format!("joint_{i}")).collect()
+}
+
 fn record() -> Telemetry {
-    let names = [
-        "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
-    ];
-    let mut t = Telemetry::empty(names, "semi-adaptive");
+    let mut t = Telemetry::empty("semi-adaptive");
     t.t = 12.5;
     t.tick = 1562;
     t.human.elbow = Some(t.human.wrist_raw);
@@ -46,7 +47,8 @@ fn record() -> Telemetry {
 /// `(lcm type name, encoded bytes)` of one realistic message per type: the full mapping of a
 /// tick with a 64-point plan and an 8-step prediction.
 fn messages() -> Vec<(&'static str, Vec<u8>)> {
-    let m = TelemetryMessages::from_telemetry(&record(), &PublisherStats::default());
+    let m =
+        TelemetryMessages::from_telemetry(&record(), &joint_names(), &PublisherStats::default());
     let input = HumanInput {
         utime: 1,
         action: 2,

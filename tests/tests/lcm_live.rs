@@ -23,11 +23,12 @@ use lcm_support::*;
 const BIG: usize = 3000;
 const BIG_CHANNEL: &str = "SEROCS_BIG_PLAN";
 
+fn joint_names() -> Vec<String> {
+    (1..=6).map(|i| format!("joint_{i}")).collect()
+}
+
 fn record() -> Telemetry {
-    let names = [
-        "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
-    ];
-    let mut t = Telemetry::empty(names, "lr-rls");
+    let mut t = Telemetry::empty("lr-rls");
     t.t = 2.5;
     t.tick = 312;
     t.human.tracked = true;
@@ -154,7 +155,7 @@ fn python_lcm_decodes_what_serocs_publishes() {
     assert_eq!(line.trim(), "READY", "python subscriber did not start");
 
     let lcm_url = LcmUrl::parse(&u).unwrap();
-    let publisher = TelemetryPublisher::spawn_telemetry(&lcm_url, 16).unwrap();
+    let publisher = TelemetryPublisher::spawn_telemetry(&lcm_url, 16, &joint_names()).unwrap();
     let mut sender = LcmSender::new(&lcm_url).unwrap();
     let big = plan(BIG).encode().unwrap();
     let end = Instant::now() + Duration::from_secs(20);
@@ -286,7 +287,7 @@ fn lcm_logger_records_serocs_and_serocs_reads_the_log() {
     wait_for_file(&log);
     std::thread::sleep(Duration::from_millis(300));
     let lcm_url = LcmUrl::parse(&u).unwrap();
-    let publisher = TelemetryPublisher::spawn_telemetry(&lcm_url, 16).unwrap();
+    let publisher = TelemetryPublisher::spawn_telemetry(&lcm_url, 16, &joint_names()).unwrap();
     let mut sender = LcmSender::new(&lcm_url).unwrap();
     let big = plan(BIG).encode().unwrap();
     for _ in 0..20 {
@@ -411,7 +412,7 @@ fn telemetry_publisher_logs_lcm_directly() {
         capacity: 4,
         log_path: Some(log.clone()),
     };
-    let publisher = TelemetryPublisher::spawn_telemetry_with(config).unwrap();
+    let publisher = TelemetryPublisher::spawn_telemetry_with(config, &joint_names()).unwrap();
     publisher.offer(&record());
     let stats = publisher.shutdown().unwrap();
     assert_eq!(stats.messages, channel::PUBLISHED.len() as u64);

@@ -41,16 +41,33 @@ pub type TelemetryPublisher = LcmPublisher<Telemetry>;
 
 impl LcmPublisher<Telemetry> {
     /// Starts a telemetry publisher on `url` whose queue holds `capacity` records.
-    pub fn spawn_telemetry(url: &LcmUrl, capacity: usize) -> std::io::Result<Self> {
-        Self::spawn_telemetry_with(PublisherConfig {
+    /// `joint_names` are the robot model's, in the order of the record's joint vectors.
+    pub fn spawn_telemetry(
+        url: &LcmUrl,
+        capacity: usize,
+        joint_names: &[String],
+    ) -> std::io::Result<Self> {
+        let config = PublisherConfig {
             url: Some(*url),
             capacity,
             log_path: None,
-        })
+        };
+        Self::spawn_telemetry_with(config, joint_names)
     }
 
     /// Starts a telemetry publisher with a full configuration (network and/or `.lcmlog`).
-    pub fn spawn_telemetry_with(config: PublisherConfig) -> std::io::Result<Self> {
-        Self::spawn(config, Box::new(telemetry::encode_telemetry))
+    pub fn spawn_telemetry_with(
+        config: PublisherConfig,
+        joint_names: &[String],
+    ) -> std::io::Result<Self> {
+        let names = joint_names.to_vec();
+        Self::spawn(
+            config,
+            Box::new(
+                move |t: &Telemetry, stats: &PublisherStats, batch: &mut Batch| {
+                    telemetry::encode_telemetry(t, &names, stats, batch)
+                },
+            ),
+        )
     }
 }

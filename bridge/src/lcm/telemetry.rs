@@ -100,8 +100,9 @@ pub struct TelemetryMessages {
 }
 
 impl TelemetryMessages {
-    /// Maps one record. `lcm` are the publisher's counters, published in `timing_t`.
-    pub fn from_telemetry(t: &Telemetry, lcm: &PublisherStats) -> Self {
+    /// Maps one record. `joint_names` come from the robot model (URDF chain order, the order
+    /// of the joint vectors); `lcm` are the publisher's counters, published in `timing_t`.
+    pub fn from_telemetry(t: &Telemetry, joint_names: &[String], lcm: &PublisherStats) -> Self {
         let (ut, tick) = (utime(t.t), sat(t.tick));
         let h = &t.human;
         let p = &t.prediction;
@@ -149,7 +150,9 @@ impl TelemetryMessages {
                 utime: ut,
                 tick,
                 n_joints: dof as i32,
-                joint_names: r.joint_names.iter().map(|s| s.to_string()).collect(),
+                joint_names: (0..dof)
+                    .map(|i| joint_names.get(i).cloned().unwrap_or_default())
+                    .collect(),
                 q: r.q.to_vec(),
                 qd: r.qd.to_vec(),
                 state_age: r.state_age,
@@ -242,14 +245,14 @@ impl TelemetryMessages {
     }
 }
 
-/// Maps and encodes one record: the [`Mapper`](super::publisher::Mapper) of the telemetry
-/// publisher.
+/// Maps and encodes one record (what the telemetry publisher's thread runs per record).
 pub fn encode_telemetry(
     t: &Telemetry,
+    joint_names: &[String],
     lcm: &PublisherStats,
     batch: &mut Batch,
 ) -> Result<(), EncodeError> {
-    TelemetryMessages::from_telemetry(t, lcm).encode_into(batch)
+    TelemetryMessages::from_telemetry(t, joint_names, lcm).encode_into(batch)
 }
 
 /// One human sample received from a tracker over LCM.
@@ -327,10 +330,7 @@ mod tests {
     use serocs_lcm_types::LcmType;
 
     fn record() -> Telemetry {
-        let names = [
-            "joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6",
-        ];
-        let mut t = Telemetry::empty(names, "lr-rls");
+        let mut t = Telemetry::empty("lr-rls");
         t.t = 12.345678;
         t.tick = 1543;
         t.human.elbow = Some(Vector3::new(1.0, -0.1, 0.4));
@@ -354,7 +354,8 @@ mod tests {
             errors: 3,
             ..Default::default()
         };
-        let m = TelemetryMessages::from_telemetry(&record(), &stats);
+        let names: Vec<String> = (1..=6).map(|i| format!("joint_{i}")).collect();
+        let m = TelemetryMessages::from_telemetry(&record(), &names, &stats);
         assert_eq!((m.human.utime, m.human.tick), (12_345_678, 1543));
         assert!(m.human.has_elbow && m.human.action == 2);
         assert_eq!(m.prediction.horizon, 5);
