@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serocs_control::geometry::HumanRadii;
 use serocs_control::ssa::SsaParams;
-use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS};
+use serocs_control::telemetry::MAX_PLAN_POINTS;
 
 mod locate;
 mod validate;
@@ -149,13 +149,15 @@ pub enum PredictorKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PredictorConfig {
-    /// `none`, `lr`, `lr-rls`, `nn` or `semi-adaptive`. Default `lr-rls`.
+    /// `none`, `lr`, `lr-rls`, `nn` or `semi-adaptive`. Default `semi-adaptive` (the paper's
+    /// best model).
     pub kind: PredictorKind,
-    /// Model file written by `serocs train`. Default empty (none).
+    /// Model file written by `serocs train`. Default empty: the models are trained at start-up
+    /// on the shipped synthetic set.
     pub model: PathBuf,
-    /// Past observations fed to the predictor, samples. Default 10.
+    /// Past observations N fed to the predictor, samples. Default 3 (the paper).
     pub past: usize,
-    /// Predicted future steps, samples, in [1, MAX_PREDICTION_STEPS = 8]. Default 8.
+    /// Predicted future steps M, samples, in [1, MAX_PREDICTION_STEPS = 8]. Default 3 (the paper).
     pub future: usize,
     /// RLS-PAA forgetting factor λ1, in (0, 1]. Default 0.998.
     pub lambda1: f64,
@@ -166,10 +168,10 @@ pub struct PredictorConfig {
 impl Default for PredictorConfig {
     fn default() -> Self {
         Self {
-            kind: PredictorKind::LrRls,
+            kind: PredictorKind::SemiAdaptive,
             model: PathBuf::new(),
-            past: 10,
-            future: MAX_PREDICTION_STEPS,
+            past: 3,
+            future: 3,
             lambda1: 0.998,
             lambda2: 1.0,
         }

@@ -18,6 +18,8 @@ enum Command {
     Train(cmd::train::Args),
     /// Evaluate every predictor on held-out trials and write the Table I counterpart.
     PredictEval(cmd::predict_eval::Args),
+    /// Run the whole system: controller link, human, predictor, cell, LCM, ROS 1, MCAP.
+    Run(cmd::run::Args),
     /// Run the closed-loop study (Table II, Fig. 5) or its parameter sweep in simulation.
     Experiment(cmd::experiment::Args),
     /// Run the simulated FANUC controller (KAREL ros_relay + ros_state) on loopback.
@@ -37,6 +39,7 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => cmd::train::run(args),
         Command::PredictEval(args) => cmd::predict_eval::run(args),
         Command::Experiment(args) => cmd::experiment::run(args),
+        Command::Run(args) => cmd::run::run(args),
         Command::SimController(args) => cmd::sim_controller::run(args),
     }
 }

@@ -170,7 +170,11 @@ impl SessionRecorder {
                     tf_frames.extend(map::human_transforms(&tcfg, t));
                     recorder.push(item(&topics.joints, ns, &map::joint_state(stamp, &tcfg, t)));
                     recorder.push(item(&topics.tf, ns, &tf_message(stamp, &tf_frames)));
-                    recorder.push(item(&topics.human, ns, &map::human_markers(stamp, &tcfg, t)));
+                    recorder.push(item(
+                        &topics.human,
+                        ns,
+                        &map::human_markers(stamp, &tcfg, t),
+                    ));
                     recorder.push(item(
                         &topics.prediction,
                         ns,

@@ -2,5 +2,6 @@
 
 pub(crate) mod experiment;
 pub(crate) mod predict_eval;
+pub(crate) mod run;
 pub(crate) mod sim_controller;
 pub(crate) mod train;

@@ -177,21 +177,27 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 
     // The robot, the workcell and the models.
     let urdf = default_urdf();
-    let model = RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let model =
+        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
     let workcell = Workcell::experiment(&model)?;
     let cell_cfg = cell_config(&cfg, kind);
-    let model_file = (!cfg.predictor.model.as_os_str().is_empty()).then(|| cfg.predictor.model.clone());
+    let model_file =
+        (!cfg.predictor.model.as_os_str().is_empty()).then(|| cfg.predictor.model.clone());
     let trained = models(model_file.as_deref(), &cell_cfg.predict, args.quiet)?;
 
     // Efficiency needs the human-free reference of the same task (eq. 12): simulate it.
     let mut study = StudyConfig::new(cell_cfg.clone());
-    study.duration = if cfg.run.duration_s > 0.0 { cfg.run.duration_s } else { 120.0 };
+    study.duration = if cfg.run.duration_s > 0.0 {
+        cfg.run.duration_s
+    } else {
+        120.0
+    };
     let reference = reference_run(&model, &workcell, &trained, &study)?;
 
     // The controller: the embedded simulator unless a real one is configured.
     let byte_order = match cfg.controller.endianness {
-        Endianness::Big => ByteOrder::Big,
-        Endianness::Little => ByteOrder::Little,
+        Endianness::Big => ByteOrder::BigEndian,
+        Endianness::Little => ByteOrder::LittleEndian,
     };
     let conversion = JointConversion {
         j23_factor: cfg.controller.j23_coupling,
@@ -207,11 +213,12 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             (Some(sim), c)
         }
         ControllerMode::Fanuc => {
-            let ip: std::net::IpAddr = cfg
-                .controller
-                .address
-                .parse()
-                .with_context(|| format!("controller.address: `{}` is not an IP address", cfg.controller.address))?;
+            let ip: std::net::IpAddr = cfg.controller.address.parse().with_context(|| {
+                format!(
+                    "controller.address: `{}` is not an IP address",
+                    cfg.controller.address
+                )
+            })?;
             let mut c = FanucClientConfig::for_controller(ip);
             c.motion_addr.set_port(cfg.controller.motion_port);
             c.state_addr.set_port(cfg.controller.state_port);
@@ -226,7 +233,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // Telemetry paths.
     let joint_names: Vec<String> = model.joint_names().to_vec();
     let lcm = if cfg.lcm.enabled {
-        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url).map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
+        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
+            .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
         match serocs_bridge::lcm::TelemetryPublisher::spawn_telemetry(&url, 64, &joint_names) {
             Ok(p) => Some(p),
             Err(e) => {
@@ -263,13 +271,17 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     );
     let ros_human = ros.as_ref().map(|r| r.human_receiver());
     let lcm_human = if cfg.human.source == HumanSource::Lcm {
-        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url).map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
-        Some(serocs_bridge::lcm::HumanInputSubscriber::spawn(&url, 64, 0)?)
+        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
+            .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
+        Some(serocs_bridge::lcm::HumanInputSubscriber::spawn(
+            &url, 64, 0,
+        )?)
     } else {
         None
     };
 
     let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
+    let cpu_before = cpu::threads();
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
     let duration = cfg.run.duration_s;
@@ -292,10 +304,26 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         "serocs run: predictor {}, control {:.0} Hz, controller {}, LCM {}, ROS {}, record {}",
         kind.name(),
         cfg.rates.control_hz,
-        if sim.is_some() { "simulated (loopback)".to_string() } else { cfg.controller.address.clone() },
-        if lcm.is_some() { cfg.lcm.url.as_str() } else { "off" },
-        if ros.is_some() { cfg.ros.master_uri.as_str() } else { "off" },
-        if recorder.is_some() { cfg.record.path.display().to_string() } else { "off".into() },
+        if sim.is_some() {
+            "simulated (loopback)".to_string()
+        } else {
+            cfg.controller.address.clone()
+        },
+        if lcm.is_some() {
+            cfg.lcm.url.as_str()
+        } else {
+            "off"
+        },
+        if ros.is_some() {
+            cfg.ros.master_uri.as_str()
+        } else {
+            "off"
+        },
+        if recorder.is_some() {
+            cfg.record.path.display().to_string()
+        } else {
+            "off".into()
+        },
     );
 
     loop {
@@ -344,24 +372,36 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 
         // The human.
         let human = match cfg.human.source {
-            HumanSource::Sim | HumanSource::Csv => sensor.poll(t, &sim_human).map(|o| HumanObservation {
-                t_capture: o.t_capture,
-                wrist: o.wrist,
-                elbow: o.elbow,
-                action: o.action,
-            }),
-            HumanSource::Ros => ros_human.as_ref().and_then(|q| q.try_pop()).map(|h| HumanObservation {
-                t_capture: t,
-                wrist: h.wrist,
-                elbow: None,
-                action: h.action.unwrap_or(0),
-            }),
-            HumanSource::Lcm => lcm_human.as_ref().and_then(|s| s.try_recv()).map(|h| HumanObservation {
-                t_capture: t,
-                wrist: h.wrist,
-                elbow: None,
-                action: h.action,
-            }),
+            HumanSource::Sim | HumanSource::Csv => {
+                sensor.poll(t, &sim_human).map(|o| HumanObservation {
+                    t_capture: o.t_capture,
+                    wrist: o.wrist,
+                    elbow: o.elbow,
+                    action: o.action,
+                })
+            }
+            HumanSource::Ros => {
+                ros_human
+                    .as_ref()
+                    .and_then(|q| q.try_pop())
+                    .map(|h| HumanObservation {
+                        t_capture: t,
+                        wrist: h.wrist,
+                        elbow: None,
+                        action: h.action.unwrap_or(0),
+                    })
+            }
+            HumanSource::Lcm => {
+                lcm_human
+                    .as_ref()
+                    .and_then(|s| s.try_recv())
+                    .map(|h| HumanObservation {
+                        t_capture: t,
+                        wrist: h.wrist,
+                        elbow: None,
+                        action: h.action.unwrap_or(0),
+                    })
+            }
         };
 
         let mut external = 0;
@@ -420,15 +460,18 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         }
         let k = tick.index as usize;
         let target = reference.targets[k.min(reference.targets.len() - 1)];
-        acc.push(
-            Frame {
-                min_distance: tel.safety.min_distance,
-                target_distance: (tel.robot.flange - target).norm(),
-                intervened: tel.safety.intervened,
-                prediction_error: tel.prediction.realised_error,
-            },
-            d_min,
-        );
+        // Frames count once the human is tracked (eq. 11 averages over frames with a human).
+        if tel.safety.min_distance.is_finite() {
+            acc.push(
+                Frame {
+                    min_distance: tel.safety.min_distance,
+                    target_distance: (tel.robot.flange - target).norm(),
+                    intervened: tel.safety.intervened,
+                    prediction_error: tel.prediction.realised_error,
+                },
+                d_min,
+            );
+        }
 
         if cfg.run.status_line && !args.quiet && t - last_status >= 1.0 {
             last_status = t;
@@ -456,7 +499,11 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let threads = cpu::threads();
     let m = acc.finish(Some(reference.d_rt));
     let tel = cell.telemetry();
-    println!("session: {wall:.1} s, {} ticks, {} deadline misses", tel.tick, ticker.misses());
+    println!(
+        "session: {wall:.1} s, {} ticks, {} deadline misses",
+        tel.tick,
+        ticker.misses()
+    );
     println!(
         "  safety (eq. 11, mean min distance to the tracked human): {:.4} m; minimum {:.4} m; below d_min {:.2} %",
         m.safety,
@@ -485,7 +532,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     );
     if args.bench {
         println!(
-            "  tick jitter p50 {:.3} ms p99 {:.3} ms max {:.3} ms; compute p50 {:.3} ms p99 {:.3} ms; state-in→command-out p50 {:.3} ms p99 {:.3} ms",
+            "  tick jitter p50 {:.3} ms p99 {:.3} ms max {:.3} ms; state read → command out (tick compute) p50 {:.3} ms p99 {:.3} ms; state age at read + compute p50 {:.3} ms p99 {:.3} ms",
             jitter.quantile(0.5) * 1e3,
             jitter.quantile(0.99) * 1e3,
             jitter.max() * 1e3,
@@ -494,13 +541,18 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             latency.quantile(0.5) * 1e3,
             latency.quantile(0.99) * 1e3,
         );
-        println!("  CPU per thread over {wall:.1} s:");
+        println!("  CPU per thread over the {wall:.1} s control loop (start-up excluded):");
         for th in &threads {
+            let before = cpu_before
+                .iter()
+                .find(|b| b.tid == th.tid)
+                .map_or(0.0, |b| b.cpu_seconds);
+            let used = th.cpu_seconds - before;
             println!(
-                "    {:<16} {:6.2} s ({:5.1} %)",
+                "    {:<16} {:6.2} s ({:5.1} % of one core)",
                 th.name,
-                th.cpu_seconds,
-                100.0 * th.cpu_seconds / wall.max(1e-9)
+                used,
+                100.0 * used / wall.max(1e-9)
             );
         }
     }
@@ -513,7 +565,12 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(rec) = recorder {
         let report = rec.finish()?;
-        println!("  recorded {}", report);
+        println!(
+            "  recorded {} ({} messages, {} dropped by the queue)",
+            report.path.display(),
+            report.writer.messages,
+            report.queue.dropped
+        );
     }
     client.shutdown();
     if let Some(s) = sim {
@@ -522,7 +579,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn start_ros(cfg: &RunConfig, model: &RobotModel) -> Option<serocs_bridge::ros1::bridge_thread::Ros1Bridge> {
+fn start_ros(
+    cfg: &RunConfig,
+    model: &RobotModel,
+) -> Option<serocs_bridge::ros1::bridge_thread::Ros1Bridge> {
     use serocs_bridge::ros1::bridge_thread::{Ros1Bridge, Ros1BridgeConfig};
     use serocs_bridge::ros1::node::NodeOptions;
     let args: Vec<String> = std::env::args().filter(|a| a.contains(":=")).collect();
