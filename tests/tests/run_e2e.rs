@@ -58,18 +58,23 @@ fn serocs_run_with_rosmaster_lcm_and_mcap() {
     let mcap = dir.path().join("session.mcap");
     let url = lcm_support::url(7695);
 
-    // A real LCM subscriber: counts the serocs channels it hears for 14 s.
+    // A real LCM subscriber: counts the serocs channels it hears, until 3 s of silence after
+    // the first message (serocs trains its models before it publishes), at most 280 s.
     let counter = r#"
 import sys, time, lcm
 url = sys.argv[1]
 counts = {}
+last = [None]
 lc = lcm.LCM(url)
 def on(ch, data):
     counts[ch] = counts.get(ch, 0) + 1
+    last[0] = time.time()
 lc.subscribe("SEROCS_.*", on)
-end = time.time() + 14.0
+end = time.time() + 280.0
 while time.time() < end:
     lc.handle_timeout(100)
+    if last[0] is not None and time.time() - last[0] > 3.0:
+        break
 for k in sorted(counts):
     print(k, counts[k])
 "#;
@@ -116,7 +121,7 @@ for k in sorted(counts):
     assert!(stdout.contains("recorded"), "{stdout}");
 
     // The LCM subscriber heard every telemetry channel.
-    let sub_out = sub.0.wait_with_output_bounded(Duration::from_secs(30));
+    let sub_out = sub.0.wait_with_output_bounded(Duration::from_secs(60));
     for channel in [
         "SEROCS_HUMAN",
         "SEROCS_PREDICTION",

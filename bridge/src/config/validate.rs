@@ -5,7 +5,7 @@ use std::fmt;
 
 use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS};
 
-use super::{HumanSource, PredictorKind, RunConfig};
+use super::{HumanSource, RunConfig};
 
 /// One problem with one key.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -143,19 +143,15 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     }
 
     let p = &c.predictor;
-    let needs_model = matches!(
-        p.kind,
-        PredictorKind::Lr | PredictorKind::Nn | PredictorKind::SemiAdaptive
-    );
-    if needs_model && p.model.as_os_str().is_empty() {
-        let kind = match p.kind {
-            PredictorKind::Lr => "lr",
-            PredictorKind::Nn => "nn",
-            _ => "semi-adaptive",
-        };
+    // An empty `predictor.model` is valid for every kind: `serocs run` then trains the models
+    // at start-up on the shipped synthetic set. A named file must exist.
+    if !p.model.as_os_str().is_empty() && !p.model.is_file() {
         k.fail(
             "predictor.model",
-            format!("must name a model file (serocs train) for predictor.kind = \"{kind}\""),
+            format!(
+                "no model file at `{}` (write one with `serocs train`)",
+                p.model.display()
+            ),
         );
     }
     k.count("predictor.past", p.past, 1, 1000);
@@ -272,7 +268,7 @@ mod tests {
         c.rates.control_hz = f64::NAN;
         c.controller.motion_port = 0;
         c.controller.speed_override = 1.5;
-        c.predictor.kind = PredictorKind::Nn;
+        c.predictor.model = "/nonexistent/serocs-models.json".into();
         c.predictor.lambda1 = 1.01;
         c.human.motions = vec![0, 7];
         c.cfs.horizon = 65;
