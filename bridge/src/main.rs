@@ -20,6 +20,8 @@ enum Command {
     PredictEval(cmd::predict_eval::Args),
     /// Run the whole system: controller link, human, predictor, cell, LCM, ROS 1, MCAP.
     Run(cmd::run::Args),
+    /// Republish a recording (MCAP from `serocs run --record`) to ROS 1.
+    Replay(cmd::replay::Args),
     /// Run the closed-loop study (Table II, Fig. 5) or its parameter sweep in simulation.
     Experiment(cmd::experiment::Args),
     /// Run the simulated FANUC controller (KAREL ros_relay + ros_state) on loopback.
@@ -40,6 +42,7 @@ fn main() -> anyhow::Result<()> {
         Command::PredictEval(args) => cmd::predict_eval::run(args),
         Command::Experiment(args) => cmd::experiment::run(args),
         Command::Run(args) => cmd::run::run(args),
+        Command::Replay(args) => cmd::replay::run(args),
         Command::SimController(args) => cmd::sim_controller::run(args),
     }
 }

@@ -166,6 +166,32 @@ for k in sorted(counts):
         .find(|m| m["topic"] == "/joint_states")
         .expect("a joint state");
     assert_eq!(joint_state["decoded"]["name"].as_array().unwrap().len(), 6);
+
+    // `serocs replay` republishes the recording to ROS: rostopic sees the joint states again
+    // and the latched static frames.
+    let mut replay = master.command(serocs.to_str().unwrap());
+    replay
+        .current_dir(workspace_root())
+        .args(["replay", "--speed", "1"])
+        .arg(&mcap)
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let mut replay = lcm_support::Reaper(replay.spawn().expect("serocs replay starts"));
+    let echoed = master.run(
+        "/usr/bin/rostopic",
+        &["echo", "-n", "1", "/joint_states"],
+        Duration::from_secs(30),
+    );
+    assert!(
+        echoed.contains("joint_1") && echoed.contains("position"),
+        "{echoed}"
+    );
+    let out = replay.0.wait_with_output_bounded(Duration::from_secs(60));
+    assert!(
+        out.contains("replayed") && out.contains("(0 skipped"),
+        "{out}"
+    );
 }
 
 trait WaitBounded {

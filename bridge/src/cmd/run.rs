@@ -170,6 +170,11 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     }
     let cfg = RunConfig::from_sources(args.config.as_deref(), &set)?;
     let kind = predictor_kind(&cfg, args.predictor.as_deref())?;
+    anyhow::ensure!(
+        cfg.human.source != HumanSource::Csv,
+        "human.source = \"csv\": replaying a recorded CSV in serocs run is not supported yet \
+         (use human.source = sim, ros or lcm)"
+    );
     let shutdown = Shutdown::new();
     let _signals = shutdown
         .install_signal_handlers()
