@@ -22,6 +22,8 @@ use serocs_control::data::synthetic::{
 use serocs_control::metrics::MeanVar;
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
 use serocs_control::robot::RobotModel;
+use serocs_control::sim::HumanMotion;
+use serocs_control::sim::recorded::{Placement, RecordedHuman};
 use serocs_control::study::{
     Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial,
 };
@@ -64,6 +66,14 @@ pub(crate) struct Args {
     /// Where to write the report (figures go beside it).
     #[arg(long, default_value = "docs/results/experiment.md")]
     out: PathBuf,
+    /// Recorded humans instead of the synthetic ones: a CSV file in the documented format, or a
+    /// human_assembly directory. Each trajectory is one trial per condition, placed into the
+    /// robot frame by the documented transform (`control::sim::recorded`).
+    #[arg(long)]
+    recorded: Option<PathBuf>,
+    /// Frame rate assumed for human_assembly recordings (undocumented upstream), Hz.
+    #[arg(long, default_value_t = serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ)]
+    frame_rate: f64,
     /// Run the parameter sweep instead of the study.
     #[arg(long)]
     sweep: bool,
@@ -127,6 +137,44 @@ struct Setup {
     model: RobotModel,
     workcell: Workcell,
     models: TrainedModels,
+    /// Recorded humans (one trial each), or `None` for the synthetic subjects.
+    recorded: Option<Vec<RecordedHuman>>,
+}
+
+/// Loads recorded humans: a directory is a human_assembly set (camera optical frame), a file
+/// a CSV trajectory set (already z-up). Returns the humans and a line for the report.
+fn load_recorded(path: &Path, frame_rate: f64) -> anyhow::Result<(Vec<RecordedHuman>, String)> {
+    let (trajectories, placement, what) = if path.is_dir() {
+        let set = serocs_control::data::human_assembly::load(path, frame_rate)?;
+        (
+            set.trajectories,
+            Placement::camera_facing_robot(),
+            format!(
+                "human_assembly at {frame_rate} Hz (assumed: undocumented upstream), camera-facing-robot placement"
+            ),
+        )
+    } else {
+        (
+            serocs_control::data::csv::load(path)?,
+            Placement::identity_rotation(),
+            "CSV, axes kept".to_string(),
+        )
+    };
+    let humans: Vec<RecordedHuman> = trajectories
+        .iter()
+        .filter_map(|t| RecordedHuman::new(t, &placement))
+        .collect();
+    anyhow::ensure!(
+        !humans.is_empty(),
+        "{}: no trajectory with two or more samples",
+        path.display()
+    );
+    let line = format!(
+        "Humans: {} recorded trajectories from `{}` ({what}; mean wrist placed at the synthetic rest pose, docs in control/src/sim/recorded.rs).",
+        humans.len(),
+        path.display()
+    );
+    Ok((humans, line))
 }
 
 fn study_config(args: &Args, cell: CellConfig) -> StudyConfig {
@@ -175,26 +223,47 @@ fn run_all(
     base_seed: u64,
     pb: &ProgressBar,
 ) -> anyhow::Result<Vec<TrialResult>> {
-    let specs: Vec<TrialSpec> = conditions
-        .iter()
-        .flat_map(|&predictor| {
-            (0..MOTIONS).flat_map(move |motion| {
-                (0..trials).map(move |trial| TrialSpec {
+    let specs: Vec<TrialSpec> = match &setup.recorded {
+        Some(rec) => conditions
+            .iter()
+            .flat_map(|&predictor| {
+                rec.iter().enumerate().map(move |(i, h)| TrialSpec {
                     predictor,
-                    motion,
-                    trial,
-                    seed: seeds(base_seed, motion, trial).1,
+                    motion: h.action(0.0),
+                    trial: i as u32,
+                    seed: seeds(base_seed, h.action(0.0), i as u32).1,
                 })
             })
-        })
-        .collect();
+            .collect(),
+        None => conditions
+            .iter()
+            .flat_map(|&predictor| {
+                (0..MOTIONS).flat_map(move |motion| {
+                    (0..trials).map(move |trial| TrialSpec {
+                        predictor,
+                        motion,
+                        trial,
+                        seed: seeds(base_seed, motion, trial).1,
+                    })
+                })
+            })
+            .collect(),
+    };
+    pb.set_length(specs.len() as u64);
     let results: Result<Vec<_>, _> = specs
         .par_iter()
         .map(|spec| {
-            let human = human_of(spec.motion, spec.trial, base_seed, cfg.duration);
+            let synthetic;
+            let human: &dyn HumanMotion = match &setup.recorded {
+                Some(rec) => &rec[spec.trial as usize],
+                None => {
+                    synthetic = human_of(spec.motion, spec.trial, base_seed, cfg.duration);
+                    &synthetic
+                }
+            };
             let r = run_trial(
                 *spec,
-                &human,
+                human,
                 &setup.model,
                 &setup.workcell,
                 &setup.models,
@@ -269,10 +338,18 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let workcell = Workcell::experiment(&model)?;
     let cell = cell_preset(&args.preset)?;
     let models = models(args.model.as_deref(), &cell.predict, args.quiet)?;
+    let (recorded, humans_line) = match &args.recorded {
+        Some(p) => {
+            let (h, line) = load_recorded(p, args.frame_rate)?;
+            (Some(h), Some(line))
+        }
+        None => (None, None),
+    };
     let setup = Setup {
         model,
         workcell,
         models,
+        recorded,
     };
     if args.sweep {
         return sweep(&args, &setup, cell);
@@ -280,7 +357,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let cfg = study_config(&args, cell);
     let started = Instant::now();
     let reference = reference_run(&setup.model, &setup.workcell, &setup.models, &cfg)?;
-    let total = PredictorKind::ALL.len() as u64 * u64::from(MOTIONS) * u64::from(args.trials);
+    let total = PredictorKind::ALL.len() as u64 * u64::from(MOTIONS) * u64::from(args.trials); // set exactly in run_all
     let pb = bar(total, "study", args.quiet);
     let results = run_all(
         &setup,
@@ -304,7 +381,15 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         rayon::current_num_threads(),
         results.len() as f64 / wall
     );
-    write_report(&args, &cfg, &reference, &results, &summaries, wall)?;
+    write_report(
+        &args,
+        &cfg,
+        &reference,
+        &results,
+        &summaries,
+        wall,
+        humans_line.as_deref(),
+    )?;
     eprintln!("wrote {}", args.out.display());
     Ok(())
 }
@@ -371,6 +456,17 @@ fn command_line(args: &Args) -> String {
     if let Some(m) = &args.model {
         let _ = write!(c, " --model {}", m.display());
     }
+    if let Some(r) = &args.recorded {
+        let _ = write!(
+            c,
+            " --recorded {} --frame-rate {}",
+            r.display(),
+            args.frame_rate
+        );
+    }
+    if args.out != Path::new("docs/results/experiment.md") {
+        let _ = write!(c, " --out {}", args.out.display());
+    }
     c
 }
 
@@ -381,6 +477,7 @@ fn write_report(
     results: &[TrialResult],
     summaries: &[Summary],
     wall: f64,
+    humans_line: Option<&str>,
 ) -> anyhow::Result<()> {
     let dir = args.out.parent().unwrap_or(Path::new(".")).to_path_buf();
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -447,7 +544,11 @@ fn write_report(
         .iter()
         .map(|r| r.spec.motion)
         .collect();
-    let spans = plot::spans_of(&classes, |c| MOTION_NAMES[c as usize].to_string());
+    let spans = plot::spans_of(&classes, |c| {
+        MOTION_NAMES
+            .get(c as usize)
+            .map_or_else(|| format!("class {c}"), |n| n.to_string())
+    });
     plot::error_band_svg(
         &fig4,
         &Labels {
@@ -498,6 +599,12 @@ fn write_report(
         args.trials,
         results.len()
     );
+    if let Some(line) = humans_line {
+        let _ = writeln!(
+            md,
+            "{line} They replace the synthetic subjects described above.\n"
+        );
+    }
     let _ = writeln!(
         md,
         "Command (from the repository root, release build):\n\n```bash\n{}\n```\n",
@@ -794,6 +901,7 @@ fn sweep(args: &Args, setup: &Setup, cell: CellConfig) -> anyhow::Result<()> {
                 model: setup.model.clone(),
                 workcell: setup.workcell.clone(),
                 models,
+                recorded: setup.recorded.clone(),
             };
             let mut cfg = StudyConfig::new(c);
             cfg.duration = args.duration;

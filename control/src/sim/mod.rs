@@ -2,6 +2,7 @@
 //! and the sensor that observes them. The simulated robot is [`crate::motion`], the same motion
 //! model the simulated FANUC controller runs, so the study and `serocs run` move alike.
 
+pub mod recorded;
 pub mod sensing;
 
 use nalgebra::Vector3;
