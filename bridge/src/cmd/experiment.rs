@@ -587,23 +587,31 @@ fn write_report(
         md,
         "# Closed-loop study (Table II and Fig. 5 counterparts)\n"
     );
-    let _ = writeln!(
-        md,
-        "Every predictor and the no-prediction baseline drive the same SERoCS robot (CFS long-term \
-         planner + SSA safety controller, FANUC LR Mate 200iD/7L URDF, the shared joint motion \
-         model of the simulated controller) next to the same simulated humans: {} motions × {} \
-         trials per condition, {} trials in all. The humans are the held-out synthetic subjects \
-         101–104 (never seen in training) performing the four predefined right-wrist motions; \
-         each trial has its own human seed and sensor seed, identical across conditions.\n",
-        MOTIONS,
-        args.trials,
-        results.len()
-    );
-    if let Some(line) = humans_line {
-        let _ = writeln!(
-            md,
-            "{line} They replace the synthetic subjects described above.\n"
-        );
+    let robot = "Every predictor and the no-prediction baseline drive the same SERoCS robot (CFS \
+                 long-term planner + SSA safety controller, FANUC LR Mate 200iD/7L URDF, the shared \
+                 joint motion model of the simulated controller)";
+    match humans_line {
+        None => {
+            let _ = writeln!(
+                md,
+                "{robot} next to the same simulated humans: {} motions × {} trials per condition, {} \
+                 trials in all. The humans are the held-out synthetic subjects 101–104 (never seen \
+                 in training) performing the four predefined right-wrist motions; each trial has \
+                 its own human seed and sensor seed, identical across conditions.\n",
+                MOTIONS,
+                args.trials,
+                results.len()
+            );
+        }
+        Some(line) => {
+            let _ = writeln!(
+                md,
+                "{robot} next to the same recorded humans, {} trials in all. {line} Each trial has \
+                 its own sensor seed, identical across conditions; the per-motion figures group \
+                 trials by the recording's class label.\n",
+                results.len()
+            );
+        }
     }
     let _ = writeln!(
         md,
@@ -645,7 +653,7 @@ fn write_report(
     let _ = writeln!(
         md,
         "Mean and (sample) variance over the {} trials of each condition.\n",
-        MOTIONS * args.trials
+        summaries[0].trials
     );
     let rows: Vec<Vec<String>> = summaries
         .iter()
@@ -798,6 +806,16 @@ fn write_report(
             "Hypothesis 3 does not hold in this simulation (see the discussion below)."
         }
     );
+    if humans_line.is_some() {
+        let _ = writeln!(
+            md,
+            "## Seeds\n\nBase seed {}; trial i of class c uses the sensor seed derived from (c, i) \
+             as for the synthetic study (`seeds` in bridge/src/cmd/experiment.rs).",
+            args.seed
+        );
+        std::fs::write(&args.out, md).with_context(|| format!("writing {}", args.out.display()))?;
+        return Ok(());
+    }
     let _ = writeln!(md, "## Seeds\n");
     let _ = writeln!(
         md,
