@@ -31,6 +31,18 @@ pub(crate) struct Args {
     /// ROS node name.
     #[arg(long, default_value = "serocs_replay")]
     name: String,
+    /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
+    #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
+    ros_args: Vec<String>,
+}
+
+/// Accepts only `name:=value` ROS arguments as positionals.
+fn ros_arg(s: &str) -> Result<String, String> {
+    if s.contains(":=") {
+        Ok(s.to_string())
+    } else {
+        Err(format!("`{s}` is not a ROS argument (name:=value)"))
+    }
 }
 
 /// A publisher for one recorded channel, erased over the message type.

@@ -71,6 +71,18 @@ pub(crate) struct Args {
     /// Print a timing report (tick jitter, latency, CPU per thread) at the end.
     #[arg(long)]
     bench: bool,
+    /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
+    #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
+    ros_args: Vec<String>,
+}
+
+/// Accepts only `name:=value` ROS arguments as positionals.
+fn ros_arg(s: &str) -> Result<String, String> {
+    if s.contains(":=") {
+        Ok(s.to_string())
+    } else {
+        Err(format!("`{s}` is not a ROS argument (name:=value)"))
+    }
 }
 
 /// The simulated human of `serocs run`: the configured motions one after another, each a
