@@ -326,6 +326,12 @@ impl Cell {
         self.first_cycle_done_at
     }
 
+    /// Forward kinematics of the measured joints of the last tick (what `finish` computed for
+    /// the flange), so publishers need not repeat it.
+    pub fn link_poses(&self) -> &LinkPoses {
+        &self.poses
+    }
+
     /// The predictor.
     pub fn predictor(&self) -> &OnlinePredictor {
         &self.predictor

@@ -4,11 +4,15 @@
 use std::sync::OnceLock;
 
 use nalgebra::Vector3;
-use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, MeasuredState};
+use serocs_control::cell::{
+    Cell, CellConfig, CellError, CellInput, HumanObservation, MeasuredState,
+};
 use serocs_control::data::synthetic::{MotionPath, SubjectParams, dataset};
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
 use serocs_control::robot::{JointVector, RobotModel};
-use serocs_control::study::{StudyConfig, TrialSpec, reference_run, run_trial};
+use serocs_control::study::{
+    Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial,
+};
 use serocs_control::telemetry::fault;
 use serocs_control::workcell::Workcell;
 
@@ -45,6 +49,25 @@ fn short_study_config() -> StudyConfig {
     cfg
 }
 
+/// One trial on the fixture's robot, workcell and models.
+fn trial(
+    spec: TrialSpec,
+    human: &MotionPath,
+    cfg: &StudyConfig,
+    reference: &Reference,
+) -> Result<TrialResult, CellError> {
+    let f = fixture();
+    run_trial(
+        spec,
+        human,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        cfg,
+        reference,
+    )
+}
+
 fn human(motion: u32, trial: u32) -> MotionPath {
     MotionPath::new(
         motion,
@@ -66,39 +89,12 @@ fn same_seed_gives_bit_identical_metrics() {
         seed: 42,
     };
     let path = human(1, 2);
-    let a = run_trial(
-        spec,
-        &path,
-        &f.model,
-        &f.workcell,
-        &f.models,
-        &cfg,
-        &reference,
-    )
-    .unwrap();
-    let b = run_trial(
-        spec,
-        &path,
-        &f.model,
-        &f.workcell,
-        &f.models,
-        &cfg,
-        &reference,
-    )
-    .unwrap();
+    let a = trial(spec, &path, &cfg, &reference).unwrap();
+    let b = trial(spec, &path, &cfg, &reference).unwrap();
     assert_eq!(a, b);
     assert_eq!(a.metrics.safety.to_bits(), b.metrics.safety.to_bits());
     // A different sensor seed changes the trial.
-    let c = run_trial(
-        TrialSpec { seed: 43, ..spec },
-        &path,
-        &f.model,
-        &f.workcell,
-        &f.models,
-        &cfg,
-        &reference,
-    )
-    .unwrap();
+    let c = trial(TrialSpec { seed: 43, ..spec }, &path, &cfg, &reference).unwrap();
     assert_ne!(a.metrics, c.metrics);
 }
 
@@ -122,16 +118,7 @@ fn short_study_gives_sane_metrics_for_every_condition() {
             trial: 0,
             seed: 7,
         };
-        let r = run_trial(
-            spec,
-            &path,
-            &f.model,
-            &f.workcell,
-            &f.models,
-            &cfg,
-            &reference,
-        )
-        .unwrap();
+        let r = trial(spec, &path, &cfg, &reference).unwrap();
         let m = r.metrics;
         assert!(m.safety.is_finite() && m.safety > 0.0, "{kind}: {m:?}");
         assert!(m.min_distance <= m.safety, "{kind}: {m:?}");

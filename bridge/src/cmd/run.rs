@@ -32,7 +32,7 @@ use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, Measur
 use serocs_control::data::synthetic::{MotionPath, SubjectParams};
 use serocs_control::metrics::{Frame, TrialAccumulator};
 use serocs_control::predict::PredictorKind;
-use serocs_control::robot::{JointVector, LinkPoses, RobotModel};
+use serocs_control::robot::{JointVector, RobotModel};
 use serocs_control::sim::HumanMotion;
 use serocs_control::sim::sensing::{KinectSensor, SensorParams};
 use serocs_control::study::{StudyConfig, reference_run};
@@ -249,10 +249,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 
     // Telemetry paths.
     let joint_names: Vec<String> = model.joint_names().to_vec();
+    let lcm_url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
+        .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
     let lcm = if cfg.lcm.enabled {
-        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
-            .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
-        match serocs_bridge::lcm::TelemetryPublisher::spawn_telemetry(&url, 64, &joint_names) {
+        match serocs_bridge::lcm::TelemetryPublisher::spawn_telemetry(&lcm_url, 64, &joint_names) {
             Ok(p) => Some(p),
             Err(e) => {
                 tracing::warn!("LCM disabled: {e}");
@@ -288,10 +288,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     );
     let ros_human = ros.as_ref().map(|r| r.human_receiver());
     let lcm_human = if cfg.human.source == HumanSource::Lcm {
-        let url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
-            .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
         Some(serocs_bridge::lcm::HumanInputSubscriber::spawn(
-            &url, 64, 0,
+            &lcm_url, 64, 0,
         )?)
     } else {
         None
@@ -302,7 +300,6 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
     let duration = cfg.run.duration_s;
-    let mut poses = LinkPoses::default();
     let mut acc = TrialAccumulator::new();
     let mut compute = Histogram::new();
     let mut jitter = Histogram::new();
@@ -466,8 +463,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             l.offer(tel);
         }
         if ros.is_some() || recorder.is_some() {
-            model.forward_kinematics(&JointVector::from(tel.robot.q), &mut poses);
-            let frame = serocs_bridge::ros1::robot_frames::telemetry_frame(tel, &poses);
+            let frame = serocs_bridge::ros1::robot_frames::telemetry_frame(tel, cell.link_poses());
             if let Some(r) = &ros {
                 r.telemetry_sender().push(frame.clone());
             }
