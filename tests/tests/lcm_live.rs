@@ -290,10 +290,24 @@ fn lcm_logger_records_serocs_and_serocs_reads_the_log() {
     let publisher = TelemetryPublisher::spawn_telemetry(&lcm_url, 16, &joint_names()).unwrap();
     let mut sender = LcmSender::new(&lcm_url).unwrap();
     let big = plan(BIG).encode().unwrap();
-    for _ in 0..20 {
+    // UDP on a loaded machine may drop a 216 kB burst when the kernel caps the logger's receive
+    // buffer (net.core.rmem_max), so publish until the log (flushed every 100 ms) holds ten of
+    // everything, bounded at 400 rounds (20 s).
+    let logged_enough = || {
+        let Ok(reader) = EventLogReader::open(&log) else {
+            return false;
+        };
+        let events: Vec<_> = reader.filter_map(Result::ok).collect();
+        let n = |ch: &str| events.iter().filter(|e| e.channel == ch).count();
+        n(BIG_CHANNEL) >= 10 && channel::PUBLISHED.iter().all(|ch| n(ch) >= 10)
+    };
+    for round in 0..400 {
         publisher.offer(&record());
         sender.publish(BIG_CHANNEL, &big).unwrap();
         std::thread::sleep(Duration::from_millis(50));
+        if round >= 20 && round % 10 == 0 && logged_enough() {
+            break;
+        }
     }
     publisher.shutdown().unwrap();
     std::thread::sleep(Duration::from_millis(300));
