@@ -389,6 +389,9 @@ pub struct RunSection {
     pub duration_s: f64,
     /// Print a one-line status on stderr while running. Default true.
     pub status_line: bool,
+    /// SCHED_FIFO priority of the control thread, 1–99; 0 keeps it time-shared. Without the
+    /// permission the run warns and goes on time-shared. Default 40.
+    pub realtime_priority: u8,
 }
 
 impl Default for RunSection {
@@ -396,6 +399,7 @@ impl Default for RunSection {
         Self {
             duration_s: 0.0,
             status_line: true,
+            realtime_priority: 40,
         }
     }
 }

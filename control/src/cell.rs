@@ -346,6 +346,14 @@ impl Cell {
             .last_t
             .map(|lt| (t - lt).max(dt_nominal))
             .unwrap_or(dt_nominal);
+        // The setpoint advances by the time that passed, at most one nominal period: a tick the
+        // driver starts early (on a fresh controller state, between deadlines) moves it only
+        // that far, and a late one does not make it jump. (Periodic ticks, whose spacing equals
+        // the period up to rounding, step by exactly the period.)
+        let setpoint_step = match self.last_t {
+            Some(lt) if t - lt < dt_nominal * (1.0 - 1e-9) => (t - lt).max(0.0),
+            _ => dt_nominal,
+        };
         self.last_t = Some(t);
         let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN);
         if input.timing.jitter > dt_nominal {
@@ -498,7 +506,7 @@ impl Cell {
 
         // 5. The setpoint.
         let limits = self.model.limits();
-        let mut sp = self.setpoint.unwrap_or(q) + u * dt_nominal;
+        let mut sp = self.setpoint.unwrap_or(q) + u * setpoint_step;
         for j in 0..DOF {
             let lead = self.cfg.max_setpoint_lead;
             sp[j] = sp[j].clamp(q[j] - lead, q[j] + lead);

@@ -306,6 +306,36 @@ fn missed_deadline_is_flagged_and_the_next_command_respects_limits() {
 }
 
 #[test]
+fn extra_ticks_between_deadlines_do_not_speed_the_setpoint_up() {
+    // The driver may tick on a fresh controller state between deadlines: the setpoint must
+    // still advance with time, not with the number of ticks.
+    let q0 = fixture().workcell.task.idle.q;
+    let run = |extra: bool| {
+        let mut c = cell(PredictorKind::NoPrediction);
+        let dt = c.config().period;
+        let mut last = None;
+        for k in 0..=40 {
+            let t = f64::from(k) * dt;
+            last = Some(c.step(&CellInput::at(t, state(q0), obs(t, far_wrist()))));
+            if extra && k < 40 {
+                let te = t + 0.3 * dt;
+                c.step(&CellInput::at(te, state(q0), obs(t, far_wrist())));
+            }
+        }
+        last.unwrap().q
+    };
+    let periodic = run(false);
+    let with_extra = run(true);
+    let travel = (periodic - q0).amax();
+    assert!(travel > 0.01, "the arm should be moving: {travel}");
+    // Extra ticks without the time step would have moved it 2× as far.
+    assert!(
+        (with_extra - periodic).amax() < 0.25 * travel,
+        "periodic {periodic:?} with extra ticks {with_extra:?}"
+    );
+}
+
+#[test]
 fn bad_cell_parameters_name_the_key() {
     let f = fixture();
     let cfg = CellConfig {

@@ -24,9 +24,9 @@ use serocs_bridge::fanuc::message::TriState;
 use serocs_bridge::fanuc::motion_link::JointCommand;
 use serocs_bridge::fanuc::sim::{SimConfig, SimController};
 use serocs_bridge::fanuc::telemetry::link_telemetry;
-use serocs_bridge::rt::Ticker;
 use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
+use serocs_bridge::rt::{Ticker, Trigger};
 use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
 use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, MeasuredState};
 use serocs_control::data::synthetic::{MotionPath, SubjectParams};
@@ -296,6 +296,16 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     };
 
     let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
+    let realtime = match cfg.run.realtime_priority {
+        0 => "time-shared".to_string(),
+        p => match serocs_bridge::rt::realtime::promote_current_thread(p) {
+            Ok(()) => format!("SCHED_FIFO {p}"),
+            Err(e) => {
+                tracing::warn!("run.realtime_priority: control thread stays time-shared: {e}");
+                "time-shared (no permission)".to_string()
+            }
+        },
+    };
     let cpu_before = cpu::threads();
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
@@ -303,7 +313,13 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let mut acc = TrialAccumulator::new();
     let mut compute = Histogram::new();
     let mut jitter = Histogram::new();
-    let mut latency = Histogram::new();
+    let mut event_ticks = 0u64;
+    // State received → its first command handed to the motion thread (the part serocs sets).
+    let mut handed = Histogram::new();
+    // A new controller state starts a tick at once (between deadlines), so its command does
+    // not wait up to a period for the next deadline: the client's state thread unparks us.
+    client.wake_on_state(std::thread::current());
+    let mut seen_state = client.state_seq();
     let mut last_timing = TimingTelemetry {
         period: period.as_secs_f64(),
         ..TimingTelemetry::default()
@@ -315,7 +331,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let d_min = cell_cfg.ssa.d_min;
     let stale = cell_cfg.state_stale_after;
     eprintln!(
-        "serocs run: predictor {}, control {:.0} Hz, controller {}, LCM {}, ROS {}, record {}",
+        "serocs run: predictor {}, control {:.0} Hz ({realtime}), controller {}, LCM {}, ROS {}, record {}",
         kind.name(),
         cfg.rates.control_hz,
         if sim.is_some() {
@@ -341,15 +357,24 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     );
 
     loop {
-        let tick = ticker.wait_next();
+        let tick = ticker.wait_next_or(|| client.state_seq() != seen_state);
         let t = tick.scheduled + tick.jitter;
         if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
             break;
         }
         let t0 = Instant::now();
-        jitter.record(tick.jitter);
+        let on_deadline = tick.trigger == Trigger::Deadline;
+        if on_deadline {
+            jitter.record(tick.jitter);
+        } else {
+            event_ticks += 1;
+        }
 
-        // Robot state and link health (non-blocking snapshots).
+        // Robot state and link health (non-blocking snapshots). The sequence is read first: a
+        // state arriving in between starts the next tick.
+        let state_seq = client.state_seq();
+        let new_state = state_seq != seen_state;
+        seen_state = state_seq;
         let state = client.state();
         let health = client.health();
         let measured = state.map(|s| {
@@ -440,22 +465,31 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             }
         } else {
             held = false;
-            client.command(JointCommand {
+            let command = JointCommand {
                 positions: cmd.q,
                 velocities: Some(cmd.qd),
-            });
+            };
+            match state {
+                Some(s) if new_state => {
+                    client.command_for_state(command, s.stamp);
+                    handed.record(s.stamp.elapsed().as_secs_f64());
+                }
+                _ => client.command(command),
+            }
         }
         let compute_s = t0.elapsed().as_secs_f64();
         compute.record(compute_s);
-        if let Some(s) = state {
-            latency.record(s.age.as_secs_f64() + compute_s);
-        }
         last_timing = TimingTelemetry {
             period: period.as_secs_f64(),
             compute: compute_s,
             jitter: tick.jitter,
             deadline_misses: ticker.misses(),
         };
+        // Telemetry, metrics and the status line follow the deadline ticks: an event tick
+        // only answers a fresh state with a command.
+        if !on_deadline {
+            continue;
+        }
 
         // Telemetry fan-out: non-blocking pushes into bounded queues.
         let tel = cell.telemetry();
@@ -544,15 +578,29 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             .collect::<Vec<_>>()
     );
     if args.bench {
+        let wire = client.state_to_wire();
         println!(
-            "  tick jitter p50 {:.3} ms p99 {:.3} ms max {:.3} ms; state read → command out (tick compute) p50 {:.3} ms p99 {:.3} ms; state age at read + compute p50 {:.3} ms p99 {:.3} ms",
+            "  tick jitter p50 {:.3} ms p99 {:.3} ms max {:.3} ms ({} deadline ticks); tick compute p50 {:.3} ms p99 {:.3} ms; {event_ticks} event ticks on fresh states",
             jitter.quantile(0.5) * 1e3,
             jitter.quantile(0.99) * 1e3,
             jitter.max() * 1e3,
+            jitter.count(),
             compute.quantile(0.5) * 1e3,
             compute.quantile(0.99) * 1e3,
-            latency.quantile(0.5) * 1e3,
-            latency.quantile(0.99) * 1e3,
+        );
+        println!(
+            "  state in → command handed to the motion link ({} states): p50 {:.3} ms p99 {:.3} ms max {:.3} ms",
+            handed.count(),
+            handed.quantile(0.5) * 1e3,
+            handed.quantile(0.99) * 1e3,
+            handed.max() * 1e3,
+        );
+        println!(
+            "  state in → command on the wire (incl. waiting for the controller's ack of the previous point, {} states): p50 {:.3} ms p99 {:.3} ms max {:.3} ms",
+            wire.count(),
+            wire.quantile(0.5) * 1e3,
+            wire.quantile(0.99) * 1e3,
+            wire.max() * 1e3,
         );
         println!("  CPU per thread over the {wall:.1} s control loop (start-up excluded):");
         for th in &threads {

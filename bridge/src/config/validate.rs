@@ -243,6 +243,12 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     k.count("record.queue_capacity", rec.queue_capacity, 1, 1 << 20);
 
     k.non_negative("run.duration_s", c.run.duration_s);
+    k.count(
+        "run.realtime_priority",
+        usize::from(c.run.realtime_priority),
+        0,
+        usize::from(crate::rt::realtime::MAX_PRIORITY),
+    );
     k.0
 }
 

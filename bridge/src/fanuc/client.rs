@@ -18,9 +18,11 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
+use crate::rt::stats::Histogram;
+
 use super::codec::{ByteOrder, DecodeError, MAX_PACKET, encode};
 use super::health::{LinkError, LinkHealth, Port};
-use super::message::Message;
+use super::message::{Body, Message};
 use super::motion_link::{JointCommand, MotionLink, MotionLinkConfig};
 use super::state_link::{RobotStateSample, StateLink};
 use super::stream::StreamDecoder;
@@ -82,7 +84,9 @@ enum Event {
 
 #[derive(Default)]
 struct Shared {
-    mailbox: Mutex<Option<(JointCommand, Instant)>>,
+    /// The newest setpoint, when it was handed over, and the arrival of the state it was the
+    /// first answer to (for [`FanucClient::state_to_wire`]).
+    mailbox: Mutex<Option<(JointCommand, Instant, Option<Instant>)>>,
     replaced_in_mailbox: AtomicU64,
     dropped_before_connect: AtomicU64,
     stop: AtomicBool,
@@ -91,6 +95,12 @@ struct Shared {
     /// The motion link's health and when its last error was recorded.
     motion_health: Mutex<(LinkHealth, Option<Instant>)>,
     state: Mutex<StateShared>,
+    /// Bumped for every new state sample (not for age updates of the same one).
+    state_seq: AtomicU64,
+    /// The thread to unpark on a new state sample (the control thread).
+    state_waker: Mutex<Option<thread::Thread>>,
+    /// State arrival → its first setpoint written to the motion socket.
+    state_to_wire: Mutex<Histogram>,
 }
 
 #[derive(Default)]
@@ -142,13 +152,49 @@ impl FanucClient {
     /// Hands over the newest joint setpoint. Never blocks on the network: it replaces an
     /// unsent setpoint and returns.
     pub fn command(&self, command: JointCommand) {
-        let old = lock(&self.shared.mailbox).replace((command, Instant::now()));
+        self.hand_over(command, None);
+    }
+
+    /// Like [`command`](Self::command), for the first setpoint computed from the state that
+    /// arrived at `state_stamp` ([`RobotStateSample::stamp`]): the motion thread then records
+    /// how long that state took to become a setpoint on the wire ([`state_to_wire`](Self::state_to_wire)).
+    pub fn command_for_state(&self, command: JointCommand, state_stamp: Instant) {
+        self.hand_over(command, Some(state_stamp));
+    }
+
+    fn hand_over(&self, command: JointCommand, origin: Option<Instant>) {
+        let mut mailbox = lock(&self.shared.mailbox);
+        let old = mailbox.take();
+        // A replaced setpoint's state is still unanswered on the wire: the newer setpoint
+        // answers it.
+        let origin = origin.or(old.and_then(|(_, _, o)| o));
+        *mailbox = Some((command, Instant::now(), origin));
+        drop(mailbox);
         if old.is_some() {
             self.shared
                 .replaced_in_mailbox
                 .fetch_add(1, Ordering::Relaxed);
         }
         self.wake();
+    }
+
+    /// Counts the state samples received so far: a changed value means a new sample. Lock-free,
+    /// for polling between ticks.
+    pub fn state_seq(&self) -> u64 {
+        self.shared.state_seq.load(Ordering::Acquire)
+    }
+
+    /// Unparks `thread` whenever a new state sample arrives, so a control thread waiting in
+    /// [`Ticker::wait_next_or`](crate::rt::Ticker::wait_next_or) runs its tick at once.
+    pub fn wake_on_state(&self, thread: thread::Thread) {
+        *lock(&self.shared.state_waker) = Some(thread);
+    }
+
+    /// The distribution of "state in → command out": from a state sample's arrival to the
+    /// moment the first setpoint computed from it ([`command_for_state`](Self::command_for_state))
+    /// was written to the motion socket. Includes waiting for the previous point's ack.
+    pub fn state_to_wire(&self) -> Histogram {
+        lock(&self.shared.state_to_wire).clone()
     }
 
     /// The latest robot state with its age now, `None` before the first.
@@ -375,14 +421,17 @@ fn run_connection(
     publish: &dyn Fn(&MotionLink, Option<Instant>),
     error_at: &mut Option<Instant>,
 ) -> io::ErrorKind {
+    // The arrival of the state whose first setpoint is in the link, not yet on the wire.
+    let mut origin: Option<Instant> = None;
     loop {
         let now = Instant::now();
         if shared.clear_fault.swap(false, Ordering::AcqRel) {
             link.clear_fault();
         }
-        if let Some((command, stamp)) = lock(&shared.mailbox).take() {
+        if let Some((command, stamp, from_state)) = lock(&shared.mailbox).take() {
             if stamp >= connected_at {
                 link.set_command(stamp, command);
+                origin = from_state.or(origin);
             } else {
                 // Handed over before this connection existed: never replayed.
                 shared
@@ -401,6 +450,12 @@ fn run_connection(
             if let Err(e) = stream.write_all(&out[..n]) {
                 publish(link, *error_at);
                 return e.kind();
+            }
+            if let Body::JointTrajPt(p) = msg.body
+                && p.sequence >= 0
+                && let Some(o) = origin.take()
+            {
+                lock(&shared.state_to_wire).record(Instant::now().duration_since(o).as_secs_f64());
             }
         }
         if link.last_error() != before {
@@ -477,7 +532,14 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
         let now = Instant::now();
         let mut st = lock(&shared.state);
         if let Some(s) = link.sample(now) {
+            let new = st.sample.is_none_or(|old| old.stamp != s.stamp);
             st.sample = Some(s);
+            if new {
+                shared.state_seq.fetch_add(1, Ordering::AcqRel);
+                if let Some(t) = &*lock(&shared.state_waker) {
+                    t.unpark();
+                }
+            }
         }
         st.connected = link.is_connected();
         if let Some(e) = link.last_error()

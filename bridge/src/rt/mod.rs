@@ -2,9 +2,11 @@
 //! deadlines, latency statistics, and per-thread CPU accounting.
 //!
 //! The schedule is sans-IO ([`Schedule`] takes `now` and says how long to wait); [`Ticker`] is
-//! the thin layer that reads the monotonic clock and sleeps.
+//! the thin layer that reads the monotonic clock and sleeps (parks, so an event such as a fresh
+//! controller state can start a tick between deadlines).
 
 pub mod cpu;
+pub mod realtime;
 pub mod stats;
 
 use std::time::{Duration, Instant};
@@ -20,6 +22,18 @@ pub struct Tick {
     pub jitter: f64,
     /// Ticks skipped because the previous one overran (their deadlines had passed).
     pub skipped: u64,
+    /// What started the tick.
+    pub trigger: Trigger,
+}
+
+/// What started a tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Trigger {
+    /// Its deadline came.
+    Deadline,
+    /// An event between deadlines (a fresh controller state): the tick runs at once so the
+    /// state's command leaves without waiting up to a period; the deadlines stay where they were.
+    Event,
 }
 
 /// Periodic absolute deadlines: tick k is due at `k · period` after start. A late tick does not
@@ -76,6 +90,20 @@ impl Schedule {
             scheduled,
             jitter: now - scheduled,
             skipped,
+            trigger: Trigger::Deadline,
+        }
+    }
+
+    /// Starts an extra tick at `now` for an event between deadlines. It does not move the
+    /// schedule: the next deadline tick is still due at its time. Its index is the last
+    /// deadline tick's, its `scheduled` time is `now` and its jitter zero.
+    pub fn begin_event(&mut self, now: f64) -> Tick {
+        Tick {
+            index: self.next.saturating_sub(1),
+            scheduled: now,
+            jitter: 0.0,
+            skipped: 0,
+            trigger: Trigger::Event,
         }
     }
 }
@@ -112,13 +140,27 @@ impl Ticker {
 
     /// Blocks until the next deadline and starts that tick.
     pub fn wait_next(&mut self) -> Tick {
+        self.wait_next_or(|| false)
+    }
+
+    /// Blocks until the next deadline or until `event()` turns true, whichever is first, and
+    /// starts that tick. The thread parks between checks, so whoever makes `event()` true
+    /// should [`unpark`](std::thread::Thread::unpark) it (the FANUC client's state thread does,
+    /// see `FanucClient::wake_on_state`); without a wake the event is still seen within a
+    /// spin or park slice. An event less than the spin window (200 µs) before a deadline is
+    /// left to that deadline's tick, which comes sooner than a wake-up would.
+    pub fn wait_next_or(&mut self, mut event: impl FnMut() -> bool) -> Tick {
         loop {
-            let wait = self.schedule.wait(self.now());
+            let now = self.now();
+            let wait = self.schedule.wait(now);
             if wait <= 0.0 {
                 break;
             }
             if wait > SPIN {
-                std::thread::sleep(Duration::from_secs_f64(wait - SPIN));
+                if event() {
+                    return self.schedule.begin_event(now);
+                }
+                std::thread::park_timeout(Duration::from_secs_f64(wait - SPIN));
             } else {
                 std::hint::spin_loop();
             }
@@ -160,5 +202,41 @@ mod tests {
         assert!((t.jitter - 0.005).abs() < 1e-9);
         assert_eq!(s.misses(), 2);
         assert!((s.wait(0.035) - 0.005).abs() < 1e-9);
+    }
+
+    #[test]
+    fn event_ticks_do_not_move_the_deadlines() {
+        let mut s = Schedule::new(0.004);
+        s.begin(0.0);
+        let e = s.begin_event(0.0013);
+        assert_eq!((e.index, e.trigger, e.jitter), (0, Trigger::Event, 0.0));
+        assert_eq!(e.scheduled, 0.0013);
+        assert!((s.wait(0.0013) - 0.0027).abs() < 1e-12);
+        let t = s.begin(0.004);
+        assert_eq!((t.index, t.trigger), (1, Trigger::Deadline));
+        assert_eq!(s.misses(), 0);
+    }
+
+    #[test]
+    fn ticker_wakes_for_an_event_between_deadlines() {
+        use std::sync::Arc;
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let mut ticker = Ticker::new(Duration::from_secs(2));
+        assert_eq!(ticker.wait_next().trigger, Trigger::Deadline);
+        let flag = Arc::new(AtomicBool::new(false));
+        let waker = {
+            let flag = Arc::clone(&flag);
+            let me = std::thread::current();
+            std::thread::spawn(move || {
+                std::thread::sleep(Duration::from_millis(5));
+                flag.store(true, Ordering::Release);
+                me.unpark();
+            })
+        };
+        let t = ticker.wait_next_or(|| flag.load(Ordering::Acquire));
+        waker.join().unwrap();
+        // Woken by the event, not by the deadline 2 s after the start.
+        assert_eq!((t.index, t.trigger), (0, Trigger::Event));
+        assert!(t.scheduled < 2.0 - SPIN, "{t:?}");
     }
 }
