@@ -344,11 +344,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         } else {
             "off"
         },
-        if ros.is_some() {
-            cfg.ros.master_uri.as_str()
-        } else {
-            "off"
-        },
+        ros.as_ref().map_or("off", |r| r.node().master_uri()),
         if recorder.is_some() {
             cfg.record.path.display().to_string()
         } else {

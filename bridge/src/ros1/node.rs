@@ -588,6 +588,11 @@ impl Node {
         &self.xmlrpc_uri
     }
 
+    /// The master's URI this node talks to (after `ROS_MASTER_URI` and `__master:=`).
+    pub fn master_uri(&self) -> &str {
+        &self.inner.master.uri
+    }
+
     /// Whether the master answered the last probe.
     pub fn master_connected(&self) -> bool {
         self.inner.master_up.load(Ordering::Relaxed)
