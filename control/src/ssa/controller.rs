@@ -1,14 +1,12 @@
 //! The per-cycle safety controller.
 
-use nalgebra::{Matrix3, SMatrix, Vector3};
+use nalgebra::{SMatrix, Vector3};
 
+use super::active_set::{ActiveSetOutcome, ActiveSetQp};
 use super::qp::{ProjectionQp, Row};
 use super::{HumanState, MAX_HUMAN_STATES, MAX_SAFETY_ROWS, SsaParamError, SsaParams};
 use crate::geometry::capsule_capsule;
 use crate::robot::{DOF, JointVector, LinkPoses, MAX_CAPSULES, RobotModel};
-
-/// Up to this many rows, three-row active sets are tried before clarabel (at most 220).
-const MAX_TRIPLE_ROWS: usize = 12;
 
 /// Candidate pairs per cycle: every human state × part × robot capsule.
 const MAX_CANDIDATES: usize = MAX_HUMAN_STATES * 2 * MAX_CAPSULES;
@@ -47,9 +45,12 @@ pub struct SsaOutput {
     pub intervened: bool,
     /// No command satisfied every row: the retreat (or stop) fallback was sent.
     pub fallback: bool,
-    /// clarabel interior-point iterations spent this cycle (0 when the command came from a
-    /// closed form: no intervention, one row, or two rows).
+    /// clarabel interior-point iterations spent this cycle (0 unless the active-set method
+    /// declined the projection and clarabel solved it).
     pub qp_iterations: u32,
+    /// Active-set changes the Goldfarb–Idnani solver made this cycle (0 when the command came
+    /// from `u_ref`, the clamp or the one-row closed form).
+    pub active_set_steps: u32,
     /// The closest pair behind `min_distance`.
     pub closest: Option<ClosestPair>,
     /// Per chain link, its closest pair to the current human.
@@ -78,8 +79,10 @@ pub struct SafetyController {
     poses: LinkPoses,
     u_prev: JointVector,
     candidates: [Candidate; MAX_CANDIDATES],
+    active_set: ActiveSetQp,
     qp: ProjectionQp,
     qp_iterations: u32,
+    active_set_steps: u32,
 }
 
 impl SafetyController {
@@ -90,6 +93,8 @@ impl SafetyController {
             .q_weight
             .try_inverse()
             .ok_or_else(|| SsaParamError::Q("singular".into()))?;
+        let active_set = ActiveSetQp::new(&params.q_weight)
+            .ok_or_else(|| SsaParamError::Q("no Cholesky factor".into()))?;
         Ok(Self {
             model: model.clone(),
             q_inv,
@@ -103,8 +108,10 @@ impl SafetyController {
                 rhs: 0.0,
                 used: false,
             }; MAX_CANDIDATES],
+            active_set,
             qp: ProjectionQp::new(params.q_weight, MAX_SAFETY_ROWS),
             qp_iterations: 0,
+            active_set_steps: 0,
             params,
         })
     }
@@ -172,10 +179,12 @@ impl SafetyController {
             intervened: false,
             fallback: false,
             qp_iterations: 0,
+            active_set_steps: 0,
             closest: None,
             link_closest: [None; DOF + 1],
         };
         self.qp_iterations = 0;
+        self.active_set_steps = 0;
         let mut n_cand = 0;
         let mut worst: Option<(f64, Row)> = None;
         for (hi_idx, h) in humans.iter().enumerate() {
@@ -285,6 +294,7 @@ impl SafetyController {
         };
         out.intervened = (out.u - u_ref).amax() > 1e-9;
         out.qp_iterations = self.qp_iterations;
+        out.active_set_steps = self.active_set_steps;
         self.u_prev = out.u;
         out
     }
@@ -308,64 +318,31 @@ impl SafetyController {
             // With a diagonal Q and no safety row the projection is the box clamp.
             Some(clamp(*u_ref))
         } else {
-            // Exact shortcuts before the general QP: the projection onto one row, or onto two or
-            // three rows held with non-negative multipliers, optimises a relaxation of the QP; if it
-            // also meets every row and the bounds, it is the QP's optimum.
-            let mut w = [JointVector::zeros(); MAX_SAFETY_ROWS];
-            for (wi, (l, _)) in w.iter_mut().zip(rows) {
-                *wi = self.q_inv * l.transpose();
-            }
-            let excess = |i: usize| (rows[i].0 * u_ref)[0] - rows[i].1;
-            for (i, (l, s)) in rows.iter().enumerate() {
-                if excess(i) > 0.0 {
+            // The projection onto one violated row in closed form (the common case) optimises
+            // a relaxation of the QP: if it also meets every row and bound, it is the optimum.
+            for (l, s) in rows {
+                if violates(l, *s, u_ref) {
                     let cand = closed_form(u_ref, l, *s, &self.q_inv);
                     if satisfies(&cand) {
                         return Some(cand);
                     }
                 }
             }
-            for i in 0..rows.len() {
-                for j in i + 1..rows.len() {
-                    let (a, b, d) = (
-                        (rows[i].0 * w[i])[0],
-                        (rows[i].0 * w[j])[0],
-                        (rows[j].0 * w[j])[0],
-                    );
-                    let det = a * d - b * b;
-                    if det <= 1e-12 * (a * d).max(1e-300) {
-                        continue;
-                    }
-                    let (ei, ej) = (excess(i), excess(j));
-                    let li = (d * ei - b * ej) / det;
-                    let lj = (a * ej - b * ei) / det;
-                    if li >= 0.0 && lj >= 0.0 {
-                        let cand = u_ref - w[i] * li - w[j] * lj;
-                        if satisfies(&cand) {
-                            return Some(cand);
-                        }
+            // The exact dual active-set method; clarabel only when it declines.
+            match self.active_set.solve(u_ref, lo, hi, rows) {
+                ActiveSetOutcome::Solved { u, steps } => {
+                    self.active_set_steps += steps;
+                    // Bounds are met to 1e-10 relative: the clamp makes them exact.
+                    let u = clamp(u);
+                    if satisfies(&u) {
+                        return Some(u);
                     }
                 }
-            }
-            if rows.len() <= MAX_TRIPLE_ROWS {
-                for i in 0..rows.len() {
-                    for j in i + 1..rows.len() {
-                        for k in j + 1..rows.len() {
-                            let idx = [i, j, k];
-                            let g = Matrix3::from_fn(|r, c| (rows[idx[r]].0 * w[idx[c]])[0]);
-                            let e = Vector3::new(excess(i), excess(j), excess(k));
-                            let Some(lambda) = g.cholesky().map(|ch| ch.solve(&e)) else {
-                                continue;
-                            };
-                            if lambda.iter().all(|l| *l >= 0.0) {
-                                let cand =
-                                    u_ref - w[i] * lambda[0] - w[j] * lambda[1] - w[k] * lambda[2];
-                                if satisfies(&cand) {
-                                    return Some(cand);
-                                }
-                            }
-                        }
-                    }
+                ActiveSetOutcome::Infeasible { steps } => {
+                    self.active_set_steps += steps;
+                    return None;
                 }
+                ActiveSetOutcome::Failed { steps, .. } => self.active_set_steps += steps,
             }
             // The interior-point solution may sit a hair outside a bound: clamping it makes the
             // limits exact, and the rows are re-checked on the clamped command.

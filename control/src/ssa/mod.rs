@@ -31,6 +31,7 @@
 //! command satisfies all rows, the controller retreats along the distance gradient of the
 //! most critical pair, within the limits, and flags `fallback`.
 
+mod active_set;
 mod controller;
 mod qp;
 

@@ -253,13 +253,15 @@ fn invalid_parameters_give_their_errors() {
 }
 
 proptest! {
-    /// The closed-form shortcuts (one, two, three rows) and the QP give the same projection.
+    /// The controller's projection (one-row closed form, then the active-set method, then
+    /// clarabel) gives clarabel's projection, with and without binding bounds.
     #[test]
     fn shortcuts_equal_the_qp(
-        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..6),
-        ss in proptest::collection::vec(-0.5f64..0.5, 5),
+        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..10),
+        ss in proptest::collection::vec(-0.5f64..0.5, 9),
         u_ref in proptest::array::uniform6(-1.0f64..1.0),
         seed in proptest::array::uniform6(-1.0f64..1.0),
+        tight in any::<bool>(),
     ) {
         let m = model();
         let q = spd(seed);
@@ -267,10 +269,14 @@ proptest! {
         let mut ssa = SafetyController::new(&m, params).unwrap();
         let rows: Vec<(Row, f64)> = ls.iter().zip(&ss).map(|(l, s)| (Row::from_row_slice(l), *s)).collect();
         let u_ref = JointVector::from_row_slice(&u_ref);
-        let big = JointVector::repeat(1e3);
-        let mut qp = ProjectionQp::new(q, 5);
-        let want = qp.solve(&u_ref, &(-big), &big, &rows);
-        let got = ssa.solve_rows(&rows, &u_ref, &(-big), &big);
+        let (lo, hi) = if tight {
+            (JointVector::repeat(-0.4), JointVector::repeat(0.6))
+        } else {
+            (JointVector::repeat(-1e3), JointVector::repeat(1e3))
+        };
+        let mut qp = ProjectionQp::new(q, rows.len());
+        let want = qp.solve(&u_ref, &lo, &hi, &rows);
+        let got = ssa.solve_rows(&rows, &u_ref, &lo, &hi);
         match (want, got) {
             (Some(w), Some(g)) => prop_assert!((w - g).amax() < 1e-4, "qp {w:?} vs {g:?}"),
             (None, None) => {}
