@@ -185,6 +185,7 @@ fn bench_ssa(c: &mut Criterion) {
     let mut base = Vec::with_capacity(n);
     let (mut active, mut intervened, mut fallback, mut qp_cycles, mut qp_iters) =
         (0usize, 0usize, 0usize, 0usize, 0u64);
+    let (mut as_cycles, mut as_steps) = (0usize, 0u64);
     for i in 0..2_000 {
         let (q, u, hs) = sc.inputs(i);
         black_box(sc.ssa.project(&q, &u, &hs, 0.008));
@@ -201,6 +202,8 @@ fn bench_ssa(c: &mut Criterion) {
         fallback += usize::from(out.fallback);
         qp_cycles += usize::from(out.qp_iterations > 0);
         qp_iters += u64::from(out.qp_iterations);
+        as_cycles += usize::from(out.active_set_steps > 0);
+        as_steps += u64::from(out.active_set_steps);
     }
     let allocs = ALLOCS.load(Ordering::Relaxed) - allocs_before;
     for i in 0..n {
@@ -215,8 +218,9 @@ fn bench_ssa(c: &mut Criterion) {
     println!(
         "SSA_CYCLE n={n} median_us={:.2} p99_us={:.2} max_us={:.2} baseline_median_us={:.2} \
          baseline_p99_us={:.2} ratio_median={:.1} cycles_with_rows={:.1}% intervened={:.1}% \
-         fallback={:.1}% clarabel_cycles={:.1}% clarabel_iterations_per_call={:.1} \
-         allocations_per_cycle={:.2}",
+         fallback={:.1}% active_set_cycles={:.1}% active_set_steps_per_call={:.1} \
+         clarabel_cycles={:.2}% ({qp_cycles} of {n}) clarabel_iterations_per_call={:.1} \
+         allocations_per_cycle={:.4}",
         med.as_secs_f64() * 1e6,
         p99.as_secs_f64() * 1e6,
         times[n - 1].as_secs_f64() * 1e6,
@@ -226,6 +230,8 @@ fn bench_ssa(c: &mut Criterion) {
         100.0 * active as f64 / n as f64,
         100.0 * intervened as f64 / n as f64,
         100.0 * fallback as f64 / n as f64,
+        100.0 * as_cycles as f64 / n as f64,
+        as_steps as f64 / as_cycles.max(1) as f64,
         100.0 * qp_cycles as f64 / n as f64,
         qp_iters as f64 / qp_cycles.max(1) as f64,
         allocs as f64 / n as f64,
