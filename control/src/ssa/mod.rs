@@ -26,8 +26,9 @@
 //! ```
 //!
 //! The command is the projection `min (u − u_ref)ᵀ Q (u − u_ref)` subject to every row and to
-//! the joint velocity limits and the position limits reached within one cycle, solved with
-//! clarabel (the single-row case uses the closed form when it respects the limits). If no
+//! the joint velocity limits and the position limits reached within one cycle: the one-row
+//! closed form when it respects every row and limit, else the exact dual active-set method
+//! (Goldfarb–Idnani, `active_set`), else — only when that method declines — clarabel. If no
 //! command satisfies all rows, the controller retreats along the distance gradient of the
 //! most critical pair, within the limits, and flags `fallback`.
 
