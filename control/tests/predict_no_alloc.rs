@@ -1,40 +1,10 @@
 //! The online step (observe → adapt → predict) of every predictor does not allocate: a counting
 //! global allocator wraps the system one for this test binary.
-// A GlobalAlloc impl is necessarily `unsafe`; it only forwards to `System`.
-#![allow(unsafe_code)]
+
+mod counting_alloc;
 
 use serocs_control::data::synthetic;
 use serocs_control::predict::{OnlinePredictor, PredictConfig, PredictorKind, train};
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 #[test]
 fn observe_does_not_allocate() {
@@ -49,25 +19,21 @@ fn observe_does_not_allocate() {
     let samples = &data[2].samples;
     for kind in PredictorKind::ALL {
         let mut p = OnlinePredictor::new(kind, &models, &cfg).unwrap();
-        COUNTING.store(true, Ordering::SeqCst);
-        for (i, s) in samples.iter().enumerate() {
-            // include a bad sample and a gap: the rejection and reset paths must not allocate either
-            let t = if i > 50 { s.t + 1.0 } else { s.t };
-            p.observe(t, s.wrist, s.action);
-            if i == 20 {
-                p.observe(t, nalgebra::Vector3::new(f64::NAN, 0.0, 0.0), 0);
+        let ((), allocs) = counting_alloc::allocations_in(|| {
+            for (i, s) in samples.iter().enumerate() {
+                // include a bad sample and a gap: the rejection and reset paths must not allocate either
+                let t = if i > 50 { s.t + 1.0 } else { s.t };
+                p.observe(t, s.wrist, s.action);
+                if i == 20 {
+                    p.observe(t, nalgebra::Vector3::new(f64::NAN, 0.0, 0.0), 0);
+                }
             }
-        }
-        COUNTING.store(false, Ordering::SeqCst);
+        });
         let c = p.counters();
         assert!(
             c.predictions > 100 && c.window_resets == 1 && c.rejected_non_finite == 1,
             "{c:?}"
         );
-        assert_eq!(
-            ALLOCS.swap(0, Ordering::SeqCst),
-            0,
-            "{kind} allocated in observe"
-        );
+        assert_eq!(allocs, 0, "{kind} allocated in observe");
     }
 }

@@ -1,43 +1,13 @@
 //! A steady-state SSA cycle does not allocate, including the cycles whose projection needs the
 //! active-set solver and the infeasible ones that fall back to the retreat: a counting global
 //! allocator wraps the system one for this test binary.
-// A GlobalAlloc impl is necessarily `unsafe`; it only forwards to `System`.
-#![allow(unsafe_code)]
+
+mod counting_alloc;
 
 use nalgebra::Vector3;
 use serocs_control::robot::{JointVector, RobotModel};
 use serocs_control::ssa::{HumanState, SafetyController, SsaParams};
 use serocs_control::workcell::Workcell;
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-
-struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
-static ALLOCS: AtomicU64 = AtomicU64::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(p, l, n) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
 
 /// The wrist (with elbow) and three predictions, as the cell passes them.
 fn humans(wrist: Vector3<f64>, vel: Vector3<f64>) -> [HumanState; 4] {
@@ -66,7 +36,7 @@ fn ssa_cycle_does_not_allocate() {
         .translation
         .vector;
     let mut ssa = SafetyController::new(&model, SsaParams::default()).unwrap();
-    let (mut active_set_cycles, mut clarabel_cycles, mut fallbacks) = (0, 0, 0);
+    let (mut active_set_cycles, mut clarabel_cycles, mut fallbacks, mut allocs) = (0, 0, 0, 0);
     // The arm sweeping around the Disk–RAM midpoint, the wrist swinging in front of the flange;
     // every 50th cycle the wrist sits right at the flange (the rows then conflict).
     let cycle = |ssa: &mut SafetyController, i: usize| {
@@ -85,12 +55,8 @@ fn ssa_cycle_does_not_allocate() {
     }
     for i in 100..2_100 {
         // Counted: the whole cycle, the test's own FK for the wrist placement included.
-        let out = {
-            COUNTING.store(true, Ordering::SeqCst);
-            let out = cycle(&mut ssa, i);
-            COUNTING.store(false, Ordering::SeqCst);
-            out
-        };
+        let (out, n) = counting_alloc::allocations_in(|| cycle(&mut ssa, i));
+        allocs += n;
         active_set_cycles += usize::from(out.active_set_steps > 0);
         clarabel_cycles += usize::from(out.qp_iterations > 0);
         fallbacks += usize::from(out.fallback);
@@ -101,5 +67,5 @@ fn ssa_cycle_does_not_allocate() {
     );
     assert_eq!(clarabel_cycles, 0, "the active-set solver declined");
     assert!(fallbacks > 0, "no infeasible cycle exercised");
-    assert_eq!(ALLOCS.load(Ordering::SeqCst), 0, "the SSA cycle allocated");
+    assert_eq!(allocs, 0, "the SSA cycle allocated");
 }
