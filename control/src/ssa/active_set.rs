@@ -66,7 +66,7 @@ type Vec6 = SVector<f64, DOF>;
 /// Why the active-set method declined a problem (clarabel then solves it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum ActiveSetFailure {
-    /// [`MAX_STEPS`] active-set changes without reaching the optimum.
+    /// `max_steps` active-set changes without reaching the optimum.
     StepLimit,
     /// A constraint to add is numerically a combination of the active ones (the new column of
     /// `R` vanishes), or the infeasibility certificate does not hold with margin.
@@ -104,6 +104,8 @@ pub(crate) enum ActiveSetOutcome {
 #[derive(Debug, Clone)]
 pub(crate) struct ActiveSetQp {
     j0: Mat,
+    /// Active-set changes allowed per solve ([`MAX_STEPS`]; lowered only by tests).
+    pub(crate) max_steps: u32,
 }
 
 /// The constraints of one solve in the `nᵀu ≥ b` form, indexed `0..k` (rows), `k..k+6` (upper
@@ -268,11 +270,14 @@ impl ActiveSetQp {
         let l = q_weight.cholesky()?.unpack();
         let l_inv = l.solve_lower_triangular(&Mat::identity())?;
         let j0 = l_inv.transpose();
-        j0.iter().all(|v| v.is_finite()).then_some(Self { j0 })
+        j0.iter().all(|v| v.is_finite()).then_some(Self {
+            j0,
+            max_steps: MAX_STEPS,
+        })
     }
 
     /// Projects `u_ref` onto `{u : L_i u ≤ S_i, lo ≤ u ≤ hi}` (`lo ≤ hi` expected, at most
-    /// [`MAX_SAFETY_ROWS`] rows). Allocation-free; at most [`MAX_STEPS`] active-set changes.
+    /// [`MAX_SAFETY_ROWS`] rows). Allocation-free; at most `max_steps` active-set changes.
     pub(crate) fn solve(
         &self,
         u_ref: &JointVector,
@@ -344,7 +349,7 @@ impl ActiveSetQp {
             // Step 2: make p active, dropping constraints whose multipliers reach zero.
             loop {
                 steps += 1;
-                if steps > MAX_STEPS {
+                if steps > self.max_steps {
                     return fail(ActiveSetFailure::StepLimit, steps);
                 }
                 let iq = ws.iq;

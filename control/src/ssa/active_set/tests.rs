@@ -309,3 +309,46 @@ fn non_finite_data_is_declined() {
     ));
     assert!(ActiveSetQp::new(&(-Mat::identity())).is_none());
 }
+
+#[test]
+fn nearly_infeasible_is_declined_not_guessed() {
+    // A row and its opposite 5e-10 apart (beyond the 1e-10 feasibility tolerance): infeasible,
+    // but below what a floating-point certificate can prove, so the method hands it over.
+    let (lo, hi) = big_box();
+    let l = Row::from_row_slice(&[0.4, -0.3, 0.2, 0.5, -0.1, 0.3]);
+    let rows = [(l, 0.1), (-l, -0.1 - 5e-10)];
+    let got = ActiveSetQp::new(&Mat::identity()).unwrap().solve(
+        &JointVector::repeat(1.0),
+        &lo,
+        &hi,
+        &rows,
+    );
+    assert!(
+        matches!(
+            got,
+            ActiveSetOutcome::Failed {
+                reason: ActiveSetFailure::Degenerate,
+                ..
+            }
+        ),
+        "{got:?}"
+    );
+    // With the slab exactly closed (an equality), the solve succeeds; allowed no step, it
+    // gives up.
+    let rows = [(l, 0.1), (-l, -0.1)];
+    let got = run(&Mat::identity(), JointVector::repeat(1.0), lo, hi, &rows);
+    assert!(matches!(got, ActiveSetOutcome::Solved { .. }), "{got:?}");
+    let mut solver = ActiveSetQp::new(&Mat::identity()).unwrap();
+    solver.max_steps = 0;
+    let got = solver.solve(&JointVector::repeat(1.0), &lo, &hi, &rows);
+    assert!(
+        matches!(
+            got,
+            ActiveSetOutcome::Failed {
+                reason: ActiveSetFailure::StepLimit,
+                ..
+            }
+        ),
+        "{got:?}"
+    );
+}

@@ -284,3 +284,31 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn declined_projection_goes_to_clarabel() {
+    // Three rows binding at the optimum need three active-set steps; allowed one, the method
+    // declines and the controller must take clarabel's answer.
+    let m = model();
+    let mut ssa = SafetyController::new(&m, SsaParams::default()).unwrap();
+    let rows: Vec<(Row, f64)> = [
+        [0.4, -0.3, 0.2, 0.5, -0.1, 0.3],
+        [-0.1, 0.6, 0.2, 0.0, 0.3, -0.2],
+        [0.3, 0.2, -0.5, 0.1, 0.4, 0.2],
+    ]
+    .iter()
+    .map(|l| (Row::from_row_slice(l), -0.1))
+    .collect();
+    let (lo, hi) = (JointVector::repeat(-10.0), JointVector::repeat(10.0));
+    let u_ref = JointVector::repeat(1.0);
+    let want = ProjectionQp::new(SMatrix::identity(), rows.len())
+        .solve(&u_ref, &lo, &hi, &rows)
+        .expect("feasible");
+    let exact = ssa.solve_rows(&rows, &u_ref, &lo, &hi).unwrap();
+    assert_eq!(ssa.qp_iterations, 0, "the active-set method solves it");
+    ssa.active_set.max_steps = 1;
+    let got = ssa.solve_rows(&rows, &u_ref, &lo, &hi).unwrap();
+    assert!(ssa.qp_iterations > 0, "clarabel was not asked");
+    assert!((want - got).amax() < 1e-9, "{want:?} vs {got:?}");
+    assert!((exact - got).amax() < 1e-4, "{exact:?} vs {got:?}");
+}
