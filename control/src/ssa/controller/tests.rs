@@ -253,13 +253,15 @@ fn invalid_parameters_give_their_errors() {
 }
 
 proptest! {
-    /// The closed-form shortcuts (one, two, three rows) and the QP give the same projection.
+    /// The controller's projection (one-row closed form, then the active-set method, then
+    /// clarabel) gives clarabel's projection, with and without binding bounds.
     #[test]
     fn shortcuts_equal_the_qp(
-        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..6),
-        ss in proptest::collection::vec(-0.5f64..0.5, 5),
+        ls in proptest::collection::vec(proptest::array::uniform6(-1.0f64..1.0), 1..10),
+        ss in proptest::collection::vec(-0.5f64..0.5, 9),
         u_ref in proptest::array::uniform6(-1.0f64..1.0),
         seed in proptest::array::uniform6(-1.0f64..1.0),
+        tight in any::<bool>(),
     ) {
         let m = model();
         let q = spd(seed);
@@ -267,14 +269,46 @@ proptest! {
         let mut ssa = SafetyController::new(&m, params).unwrap();
         let rows: Vec<(Row, f64)> = ls.iter().zip(&ss).map(|(l, s)| (Row::from_row_slice(l), *s)).collect();
         let u_ref = JointVector::from_row_slice(&u_ref);
-        let big = JointVector::repeat(1e3);
-        let mut qp = ProjectionQp::new(q, 5);
-        let want = qp.solve(&u_ref, &(-big), &big, &rows);
-        let got = ssa.solve_rows(&rows, &u_ref, &(-big), &big);
+        let (lo, hi) = if tight {
+            (JointVector::repeat(-0.4), JointVector::repeat(0.6))
+        } else {
+            (JointVector::repeat(-1e3), JointVector::repeat(1e3))
+        };
+        let mut qp = ProjectionQp::new(q, rows.len());
+        let want = qp.solve(&u_ref, &lo, &hi, &rows);
+        let got = ssa.solve_rows(&rows, &u_ref, &lo, &hi);
         match (want, got) {
             (Some(w), Some(g)) => prop_assert!((w - g).amax() < 1e-4, "qp {w:?} vs {g:?}"),
             (None, None) => {}
             (w, g) => prop_assert!(false, "qp {w:?} vs shortcut/qp {g:?}"),
         }
     }
+}
+
+#[test]
+fn declined_projection_goes_to_clarabel() {
+    // Three rows binding at the optimum need three active-set steps; allowed one, the method
+    // declines and the controller must take clarabel's answer.
+    let m = model();
+    let mut ssa = SafetyController::new(&m, SsaParams::default()).unwrap();
+    let rows: Vec<(Row, f64)> = [
+        [0.4, -0.3, 0.2, 0.5, -0.1, 0.3],
+        [-0.1, 0.6, 0.2, 0.0, 0.3, -0.2],
+        [0.3, 0.2, -0.5, 0.1, 0.4, 0.2],
+    ]
+    .iter()
+    .map(|l| (Row::from_row_slice(l), -0.1))
+    .collect();
+    let (lo, hi) = (JointVector::repeat(-10.0), JointVector::repeat(10.0));
+    let u_ref = JointVector::repeat(1.0);
+    let want = ProjectionQp::new(SMatrix::identity(), rows.len())
+        .solve(&u_ref, &lo, &hi, &rows)
+        .expect("feasible");
+    let exact = ssa.solve_rows(&rows, &u_ref, &lo, &hi).unwrap();
+    assert_eq!(ssa.qp_iterations, 0, "the active-set method solves it");
+    ssa.active_set.max_steps = 1;
+    let got = ssa.solve_rows(&rows, &u_ref, &lo, &hi).unwrap();
+    assert!(ssa.qp_iterations > 0, "clarabel was not asked");
+    assert!((want - got).amax() < 1e-9, "{want:?} vs {got:?}");
+    assert!((exact - got).amax() < 1e-4, "{exact:?} vs {got:?}");
 }
