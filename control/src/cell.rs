@@ -38,6 +38,7 @@
 use nalgebra::Vector3;
 
 use crate::cfs::{CfsParamError, CfsParams, CfsPlanner, Plan, PlanSource, ReplanTrigger};
+use crate::replan::{PlanReply, PlanRequest};
 use crate::predict::{
     MAX_HORIZON, OnlinePredictor, PredictConfig, PredictError, PredictorKind, TrainedModels,
 };
@@ -92,6 +93,10 @@ pub struct CellConfig {
     pub uncertainty_sigmas: f64,
     /// Largest distance between setpoint and measured joints, rad (default 0.15).
     pub max_setpoint_lead: f64,
+    /// Solve CFS replans inside [`Cell::step`] (default true: the study's and the paper's
+    /// setting). When false the cell hands out [`PlanRequest`]s and takes [`PlanReply`]s
+    /// (module [`crate::replan`]), so a driver can plan off the real-time thread.
+    pub plan_in_tick: bool,
 }
 
 impl Default for CellConfig {
@@ -116,6 +121,7 @@ impl Default for CellConfig {
             invalid_prediction_margin: 0.05,
             uncertainty_sigmas: 2.0,
             max_setpoint_lead: 0.15,
+            plan_in_tick: true,
         }
     }
 }
@@ -251,6 +257,13 @@ pub struct Cell {
     dwell_since: Option<f64>,
     task_cycles: u32,
     first_cycle_done_at: Option<f64>,
+    // Planning outside the tick (`plan_in_tick == false`).
+    plan_request: Option<PlanRequest>,
+    requests_issued: u64,
+    reply_accepted: u64,
+    cold_request: bool,
+    stale_replies: u64,
+    reply_taken: bool,
 }
 
 impl Cell {
@@ -291,6 +304,12 @@ impl Cell {
             dwell_since: None,
             task_cycles: 0,
             first_cycle_done_at: None,
+            plan_request: None,
+            requests_issued: 0,
+            reply_accepted: 0,
+            cold_request: true,
+            stale_replies: 0,
+            reply_taken: false,
             model,
             cfg,
         })
@@ -335,6 +354,46 @@ impl Cell {
     /// The predictor.
     pub fn predictor(&self) -> &OnlinePredictor {
         &self.predictor
+    }
+
+    /// The replan the cell asks for, if it asked since the last call (only with
+    /// [`CellConfig::plan_in_tick`] off). Solve it with [`crate::replan::solve`] and give the
+    /// reply to [`accept_plan`](Self::accept_plan).
+    pub fn take_plan_request(&mut self) -> Option<PlanRequest> {
+        self.plan_request.take()
+    }
+
+    /// Takes a solved replan. A reply older than one already taken, or planned towards a goal
+    /// that is no longer in force, is dropped and counted ([`stale_plan_replies`](Self::stale_plan_replies)).
+    /// A reply that did not find a feasible plan of its own (previous plan or hold) leaves the
+    /// plan in force as it is and is flagged as not converged, like an in-tick replan. Call
+    /// between ticks; the next tick's telemetry reports the replan.
+    pub fn accept_plan(&mut self, reply: &PlanReply) {
+        if reply.id <= self.reply_accepted || reply.id > self.requests_issued {
+            self.stale_replies += 1;
+            return;
+        }
+        let outcome = &reply.outcome;
+        let goal = self.model.limits().clamp(&self.waypoints[self.phase].q);
+        let usable = matches!(
+            outcome.source,
+            PlanSource::Converged | PlanSource::LastFeasibleIterate
+        );
+        if usable && (outcome.plan.goal - goal).amax() > 1e-9 {
+            self.stale_replies += 1;
+            return;
+        }
+        self.reply_accepted = reply.id;
+        if usable {
+            self.cfs.adopt(outcome.plan);
+        }
+        self.reply_taken = true;
+        self.record_plan(outcome.iterations, outcome.source == PlanSource::Converged);
+    }
+
+    /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).
+    pub fn stale_plan_replies(&self) -> u64 {
+        self.stale_replies
     }
 
     /// One control tick. Never allocates.
@@ -467,6 +526,11 @@ impl Cell {
             self.setpoint = Some(q);
             self.trigger = ReplanTrigger::new(self.cfg.replan_distance, self.cfg.replan_interval);
             self.cfs.reset();
+            self.cold_request = true;
+            if !self.cfg.plan_in_tick {
+                // Until the first reply, hold here rather than track a plan made before.
+                self.cfs.adopt(Plan::hold(t, &q, self.cfg.cfs.dt));
+            }
         }
 
         // Task progress.
@@ -475,8 +539,22 @@ impl Cell {
 
         // 3. T3 long term: replan on a new goal or a close human.
         let last_min = self.telemetry.safety.min_distance;
-        let mut replanned = false;
-        if self.trigger.should_replan(t, &goal, last_min) {
+        let mut replanned = std::mem::take(&mut self.reply_taken);
+        let replan_now = self.trigger.should_replan(t, &goal, last_min);
+        if replan_now && !self.cfg.plan_in_tick {
+            // Planned elsewhere: the plan in force is tracked until the reply comes.
+            self.requests_issued += 1;
+            self.plan_request = Some(PlanRequest {
+                id: self.requests_issued,
+                t,
+                q0: q,
+                qd0: state.qd,
+                goal,
+                occupancy,
+                occupancy_len: n_humans,
+                cold: std::mem::take(&mut self.cold_request),
+            });
+        } else if replan_now {
             let outcome = self
                 .cfs
                 .plan(t, &q, &state.qd, &goal, &occupancy[..n_humans]);

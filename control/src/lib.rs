@@ -23,6 +23,7 @@
 //! - [`sim`]: the simulated human and the Kinect-like tracker of the study.
 //! - [`metrics`]: safety (eq. 11) and efficiency (eq. 12) of a trial.
 //! - [`cell`]: the closed-loop step: filter, predict, plan, project, command, telemetry.
+//! - [`replan`]: CFS replans handed out of the tick and back, for planning off the real-time thread.
 //! - [`study`]: one trial of the closed-loop study in simulation.
 //! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
 
@@ -33,6 +34,7 @@ pub mod geometry;
 pub mod metrics;
 pub mod motion;
 pub mod predict;
+pub mod replan;
 pub mod robot;
 pub mod sim;
 pub mod ssa;

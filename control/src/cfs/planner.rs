@@ -178,6 +178,13 @@ impl CfsPlanner {
         self.has_plan = false;
     }
 
+    /// Puts `plan` in force, e.g. one solved by another planner instance off the control
+    /// thread ([`crate::replan`]); it is also the next plan's first iterate.
+    pub fn adopt(&mut self, plan: Plan) {
+        self.current = plan;
+        self.has_plan = true;
+    }
+
     /// The exact cost J of a trajectory given as plan points after the start
     /// (`x[s*6 + j]` = joint j of q_{s+1}), for comparisons with other solvers.
     pub fn cost_of(
