@@ -318,33 +318,54 @@ fn bench_cfs(c: &mut Criterion) {
                 (t + 0.2, h)
             })
             .collect();
-        let mut warm: Vec<(f64, usize)> = (0..15)
+        let mut warm: Vec<(f64, usize, usize)> = (0..15)
             .map(|_| {
                 planner.reset();
                 let first = planner.plan(0.0, &case.q0, &qd0, &case.goal, &case.occupancy);
                 let (q, qd) = first.plan.sample(0.2);
                 let t0 = Instant::now();
                 let o = black_box(planner.plan(0.2, &q, &qd, &case.goal, &moved));
-                (t0.elapsed().as_secs_f64(), o.iterations)
+                (t0.elapsed().as_secs_f64(), o.iterations, o.qp_solves)
             })
             .collect();
         warm.sort_by(|a, b| a.0.total_cmp(&b.0));
         println!(
-            "CFS_REPLAN_WARM h={h} median_ms={:.2} iterations={}",
+            "CFS_REPLAN_WARM h={h} median_ms={:.2} iterations={} qp_solves={}",
             warm[warm.len() / 2].0 * 1e3,
-            warm[warm.len() / 2].1
+            warm[warm.len() / 2].1,
+            warm[warm.len() / 2].2
         );
+        // Baseline in the same run: the same planner with every row in every QP.
+        let mut full = CfsPlanner::new(&case.model, &case.obstacles, params.clone()).unwrap();
+        full.set_row_pruning(false);
+        let mut full_times: Vec<(f64, serocs_control::cfs::PlanOutcome)> = (0..7)
+            .map(|_| {
+                full.reset();
+                let t0 = Instant::now();
+                let o = black_box(full.plan(0.0, &case.q0, &qd0, &case.goal, &case.occupancy));
+                (t0.elapsed().as_secs_f64(), o)
+            })
+            .collect();
+        full_times.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let (full_median, full_out) = full_times[full_times.len() / 2];
         let x: Vec<f64> = out.plan.points()[1..]
             .iter()
             .flat_map(|q| q.iter().copied().collect::<Vec<_>>())
             .collect();
         println!(
-            "CFS_REPLAN h={h} median_ms={:.2} iterations={} source={:?} cost={:.6} min_human_m={:.4}",
+            "CFS_REPLAN h={h} median_ms={:.2} iterations={} qp_solves={} source={:?} cost={:.6} \
+             min_human_m={:.4} full_qp_median_ms={:.2} full_qp_iterations={} full_qp_cost={:.6} \
+             full_over_pruned={:.1}x",
             median * 1e3,
             out.iterations,
+            out.qp_solves,
             out.source,
             out.plan.cost,
-            out.plan.min_human_distance
+            out.plan.min_human_distance,
+            full_median * 1e3,
+            full_out.iterations,
+            full_out.plan.cost,
+            full_median / median,
         );
         summary.push((h, params, planner, out, x, median));
     }

@@ -14,9 +14,17 @@
 //! human's wrist sphere and forearm capsule at that step's time) the distance of the
 //! [`LINKS_PER_OBSTACLE`] closest links, linearised around the current iterate:
 //! `d(q^r_t) + ∇d(q^r_t)·(q_t − q^r_t) ≥ clearance`, with `∇d = (J_cᵀ n)ᵀ`. Each iteration solves
-//! one QP with clarabel on a sparsity pattern fixed at construction (only values change);
-//! iteration stops when the largest joint change is below `tolerance`, or the relative cost
-//! change below `cost_tolerance`, or after `max_iterations`.
+//! one QP with clarabel. Of its rows, only those that can bind are kept: distance candidates
+//! within a margin of their clearance at the current iterate and limit rows near their bound;
+//! after each solve every pruned row is checked against the solution and the violated ones are
+//! added and the QP solved again (constraint generation), so the QP solution is the one of the
+//! full QP. The pattern of each QP is fixed by its kept set (values are updated in place while
+//! the set is unchanged, clarabel is set up again when it changes). Iteration stops when the
+//! largest joint change is below `tolerance`, or the relative cost change below
+//! `cost_tolerance`, or after `max_iterations`.
+//!
+//! Replans allocate (clarabel's set-up and solve); they run when the goal changes or the human
+//! comes close, not every tick. Figures: docs/performance.md, `## Planners`.
 
 mod planner;
 mod problem;

@@ -2,7 +2,7 @@
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use nalgebra::RowSVector;
 
@@ -12,8 +12,19 @@ use crate::geometry::{BoxObstacle, Capsule, Separation, capsule_box, capsule_cap
 use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
 use crate::ssa::HumanState;
 
-/// Right-hand side of an unused distance row (its coefficients are 0).
-const INACTIVE_RHS: f64 = 1.0e3;
+/// A distance candidate is a row of the QP when its clearance gap at the current iterate,
+/// `d(q^r_t) − clearance`, is below this, m. Rows farther away seldom bind; when one does, the
+/// constraint generation in [`CfsPlanner::plan`] adds it and solves again, so the margin only
+/// trades QP size against re-solves, never correctness.
+const PRUNE_MARGIN: f64 = 0.02;
+/// A position or velocity limit row is a row of the QP when its slack at the current iterate
+/// is below this fraction of the per-step velocity bound (the same trade-off).
+const FIXED_MARGIN: f64 = 0.5;
+/// A pruned candidate whose linearisation the QP solution violates by more than this, m, is
+/// added and the QP solved again (the solver meets its own rows to about 1e-6).
+const GENERATION_TOL: f64 = 1.0e-6;
+/// Constraint-generation rounds per CFS iteration before every candidate is kept.
+const MAX_GENERATION_ROUNDS: usize = 4;
 /// Exact-penalty weights of the per-step human-clearance slack (per m and per m²): large
 /// enough that a linearisation that can be met is met exactly, while an iterate that starts
 /// inside the human (e.g. a straight line through them) still gives a solvable QP that moves
@@ -45,8 +56,10 @@ pub struct PlanOutcome {
     pub plan: Plan,
     /// Where it came from; anything but `Converged` is a flagged plan.
     pub source: PlanSource,
-    /// CFS iterations (QPs solved) in this run.
+    /// CFS iterations (linearisations) in this run.
     pub iterations: usize,
+    /// QPs solved in this run: one per iteration plus the constraint-generation re-solves.
+    pub qp_solves: usize,
     /// QPs clarabel could not solve in this run.
     pub qp_failures: usize,
 }
@@ -65,24 +78,45 @@ struct Evaluation {
     feasible: bool,
 }
 
-/// The CFS planner. Construction allocates every buffer and sets up clarabel once; each
-/// [`CfsPlanner::plan`] only overwrites values.
+/// The CFS planner. Construction sizes every buffer for the full QP; each
+/// [`CfsPlanner::plan`] solves QPs holding only the rows that can bind (see the module docs),
+/// setting clarabel up again whenever that row set changes.
 pub struct CfsPlanner {
     model: RobotModel,
     params: CfsParams,
     obstacles: Vec<BoxObstacle>,
     cost: Cost,
     layout: Layout,
+    settings: DefaultSettings<f64>,
+    hessian: CscMatrix<f64>,
     solver: DefaultSolver<f64>,
+    /// The kept sets `solver` was set up with (its pattern): fixed rows, then candidates.
+    solver_kept: Vec<bool>,
     q_lin: Vec<f64>,
-    a_nz: Vec<f64>,
+    /// Right-hand sides of the fixed rows (position and velocity limits).
+    b_fixed: Vec<f64>,
+    /// The QP's constraint matrix and right-hand side (fixed rows, kept rows, slack rows).
+    a: CscMatrix<f64>,
     b: Vec<f64>,
+    /// Per distance candidate: coefficients on the joints of its step (`−∇d`), right-hand side,
+    /// clearance gap at the current iterate, whether a link was found, whether it is a row.
+    coef: Vec<[f64; DOF]>,
+    rhs: Vec<f64>,
+    gap: Vec<f64>,
+    valid: Vec<bool>,
+    kept: Vec<bool>,
+    /// Which fixed rows (position and velocity limits) are rows of the QP.
+    kept_fixed: Vec<bool>,
+    /// Row of each fixed row, then of each candidate, in the assembled QP.
+    row_of: Vec<usize>,
     x_ref: Vec<f64>,
     x_best: Vec<f64>,
     human_clearance: Vec<f64>,
     poses: LinkPoses,
     current: Plan,
     has_plan: bool,
+    /// Row pruning with constraint generation (see [`CfsPlanner::set_row_pruning`]).
+    prune: bool,
 }
 
 impl std::fmt::Debug for CfsPlanner {
@@ -113,19 +147,21 @@ impl CfsPlanner {
         }
         let h = params.horizon;
         let cost = Cost::new(&params);
-        let p: CscMatrix<f64> = cost.hessian(2.0 * SLACK_QUADRATIC);
-        let (layout, a) = Layout::matrix(h, obstacles.len());
+        let hessian: CscMatrix<f64> = cost.hessian(2.0 * SLACK_QUADRATIC);
+        let layout = Layout::new(h, obstacles.len());
         let n = layout.n();
-        let m = layout.m();
-        let mut b = vec![INACTIVE_RHS; m];
-        for s in 0..h {
-            b[layout.slack_row(s)] = 0.0;
-        }
+        let cands = layout.candidates();
+        // Measured with callgrind on the planner benchmark (docs/performance.md): iterative
+        // refinement doubled the cost of every KKT solve without changing a plan (clarabel still
+        // checks its residuals on the unregularised problem before it reports `Solved`), and
+        // Ruiz equilibration saves 3–4 of the ~15 interior-point iterations per QP (the slack
+        // penalty makes the unscaled problem badly conditioned).
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
+            .iterative_refinement_enable(false)
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
-            .equilibrate_enable(false)
+            .equilibrate_enable(true)
             .max_iter(100)
             .tol_gap_abs(1e-5)
             .tol_gap_rel(1e-5)
@@ -133,31 +169,54 @@ impl CfsPlanner {
             .tol_ktratio(1e-4)
             .build()
             .map_err(|e| CfsParamError::Solver(e.to_string()))?;
+        // Set up once with every candidate a (zero) row: validates the problem and the settings
+        // and sizes every buffer for the largest QP.
+        let kept = vec![true; cands];
+        let kept_fixed = vec![true; 4 * n];
+        let coef = vec![[0.0; DOF]; cands];
+        let mut row_of = vec![0; 4 * n + cands];
+        let mut a = CscMatrix::new(0, 0, vec![0], Vec::new(), Vec::new());
+        let m = layout.assemble(&kept_fixed, &kept, &coef, &mut row_of, &mut a);
+        let mut b = vec![0.0; m];
+        b[..4 * n + cands].fill(1.0);
+        let q_lin: Vec<f64> = (0..n + h)
+            .map(|i| if i < n { 0.0 } else { SLACK_LINEAR })
+            .collect();
         let solver = DefaultSolver::new(
-            &p,
-            &vec![0.0; n + h],
+            &hessian,
+            &q_lin,
             &a,
             &b,
             &[SupportedConeT::NonnegativeConeT(m)],
-            settings,
+            settings.clone(),
         )
         .map_err(|e| CfsParamError::Solver(e.to_string()))?;
         Ok(Self {
             model: model.clone(),
             obstacles: obstacles.to_vec(),
             cost,
+            settings,
+            hessian,
             solver,
-            q_lin: (0..n + h)
-                .map(|i| if i < n { 0.0 } else { SLACK_LINEAR })
-                .collect(),
-            a_nz: a.nzval.clone(),
+            solver_kept: vec![true; 4 * n + cands],
+            q_lin,
+            b_fixed: vec![0.0; 4 * n],
+            a,
             b,
+            coef,
+            rhs: vec![0.0; cands],
+            gap: vec![0.0; cands],
+            valid: vec![false; cands],
+            kept,
+            kept_fixed,
+            row_of,
             x_ref: vec![0.0; n],
             x_best: vec![0.0; n],
             human_clearance: vec![0.0; h],
             poses: LinkPoses::default(),
             current: Plan::hold(0.0, &JointVector::zeros(), params.dt),
             has_plan: false,
+            prune: true,
             layout,
             params,
         })
@@ -171,6 +230,12 @@ impl CfsPlanner {
     /// The plan in force (a hold plan before the first successful plan).
     pub fn current(&self) -> &Plan {
         &self.current
+    }
+
+    /// Turns row pruning on (the default) or off. Off, every QP holds every row (all limit rows
+    /// and every distance candidate): the same plans, several times slower; for comparisons.
+    pub fn set_row_pruning(&mut self, on: bool) {
+        self.prune = on;
     }
 
     /// Forgets the plan in force (e.g. after the robot was moved by hand).
@@ -216,10 +281,10 @@ impl CfsPlanner {
                     + self.cost.lin_qd0[s] * qd0[j]
                     + self.cost.lin_g[s] * goal[j];
                 let step = lim.velocity[j] * self.params.velocity_scale * dt;
-                self.b[col] = lim.upper[j];
-                self.b[n + col] = -lim.lower[j];
-                self.b[2 * n + col] = step + if s == 0 { q0[j] } else { 0.0 };
-                self.b[3 * n + col] = step - if s == 0 { q0[j] } else { 0.0 };
+                self.b_fixed[col] = lim.upper[j];
+                self.b_fixed[n + col] = -lim.lower[j];
+                self.b_fixed[2 * n + col] = step + if s == 0 { q0[j] } else { 0.0 };
+                self.b_fixed[3 * n + col] = step - if s == 0 { q0[j] } else { 0.0 };
             }
         }
         self.initial_reference(t, q0, &goal);
@@ -227,6 +292,12 @@ impl CfsPlanner {
 
         let mut iterations = 0;
         let mut qp_failures = 0;
+        let mut qp_solves = 0;
+        let (prune_margin, fixed_margin) = if self.prune {
+            (PRUNE_MARGIN, FIXED_MARGIN)
+        } else {
+            (f64::INFINITY, f64::INFINITY)
+        };
         let mut converged = false;
         let mut best: Option<(usize, Evaluation)> = None;
         let mut last_eval;
@@ -240,19 +311,25 @@ impl CfsPlanner {
             if converged || iterations >= self.params.max_iterations {
                 break;
             }
-            let solved = self
-                .solver
-                .update_q(&self.q_lin)
-                .and_then(|_| self.solver.update_A(&self.a_nz))
-                .and_then(|_| self.solver.update_b(&self.b))
-                .is_ok()
-                && {
-                    self.solver.solve();
-                    matches!(
-                        self.solver.solution.status,
-                        SolverStatus::Solved | SolverStatus::AlmostSolved
-                    )
-                };
+            // Row selection (see PRUNE_MARGIN): the candidates near their clearance and the
+            // limit rows near their bound; the first iteration starts from the straight line,
+            // far from where its QP ends, so it keeps every velocity row.
+            for c in 0..self.kept.len() {
+                self.kept[c] = self.valid[c] && self.gap[c] < prune_margin;
+            }
+            self.select_fixed_rows(fixed_margin, iterations == 0);
+            let mut solved = false;
+            for round in 0..=MAX_GENERATION_ROUNDS {
+                if round == MAX_GENERATION_ROUNDS {
+                    self.kept.copy_from_slice(&self.valid);
+                    self.kept_fixed.fill(true);
+                }
+                qp_solves += 1;
+                solved = self.solve_qp();
+                if !solved || !self.add_violated_candidates() {
+                    break;
+                }
+            }
             if !solved {
                 qp_failures += 1;
                 break;
@@ -316,8 +393,130 @@ impl CfsPlanner {
             plan: self.current,
             source,
             iterations,
+            qp_solves,
             qp_failures,
         }
+    }
+
+    /// Assembles the QP for the kept candidates and solves it: a value update when the kept set
+    /// is the one the solver was set up with, else a new set-up (clarabel fixes the pattern at
+    /// set-up). Returns whether clarabel solved it.
+    fn solve_qp(&mut self) -> bool {
+        let m = self.layout.assemble(
+            &self.kept_fixed,
+            &self.kept,
+            &self.coef,
+            &mut self.row_of,
+            &mut self.a,
+        );
+        self.b.clear();
+        for (r, &kept) in self.kept_fixed.iter().enumerate() {
+            if kept {
+                self.b.push(self.b_fixed[r]);
+            }
+        }
+        for (c, &kept) in self.kept.iter().enumerate() {
+            if kept {
+                self.b.push(self.rhs[c]);
+            }
+        }
+        self.b.resize(m, 0.0);
+        let nf = self.kept_fixed.len();
+        let ready = if self.solver_kept[..nf] == self.kept_fixed[..]
+            && self.solver_kept[nf..] == self.kept[..]
+        {
+            self.solver
+                .update_q(&self.q_lin)
+                .and_then(|_| self.solver.update_A(&self.a.nzval))
+                .and_then(|_| self.solver.update_b(&self.b))
+                .is_ok()
+        } else {
+            match DefaultSolver::new(
+                &self.hessian,
+                &self.q_lin,
+                &self.a,
+                &self.b,
+                &[SupportedConeT::NonnegativeConeT(m)],
+                self.settings.clone(),
+            ) {
+                Ok(solver) => {
+                    self.solver = solver;
+                    self.solver_kept[..nf].copy_from_slice(&self.kept_fixed);
+                    self.solver_kept[nf..].copy_from_slice(&self.kept);
+                    true
+                }
+                Err(_) => false,
+            }
+        };
+        ready && {
+            self.solver.solve();
+            matches!(
+                self.solver.solution.status,
+                SolverStatus::Solved | SolverStatus::AlmostSolved
+            )
+        }
+    }
+
+    /// Keeps the position and velocity limit rows whose slack at the current iterate is below
+    /// `margin` times the step's velocity bound, and every velocity row if `keep_velocity`.
+    fn select_fixed_rows(&mut self, margin: f64, keep_velocity: bool) {
+        let n = self.layout.n();
+        let lim = self.model.limits();
+        for r in 0..self.kept_fixed.len() {
+            let j = r % DOF;
+            let step = lim.velocity[j] * self.params.velocity_scale * self.params.dt;
+            let ax: f64 = self
+                .layout
+                .fixed_row(r)
+                .iter()
+                .filter(|(col, _)| *col < n)
+                .map(|(col, a)| a * self.x_ref[*col])
+                .sum();
+            self.kept_fixed[r] =
+                (keep_velocity && r >= 2 * n) || self.b_fixed[r] - ax < margin * step;
+        }
+    }
+
+    /// Constraint generation: keeps every pruned candidate whose linearisation the QP solution
+    /// violates; returns whether any was added (the QP must then be solved again).
+    fn add_violated_candidates(&mut self) -> bool {
+        let n = self.layout.n();
+        let x = &self.solver.solution.x;
+        let mut added = false;
+        for r in 0..self.kept_fixed.len() {
+            if self.kept_fixed[r] {
+                continue;
+            }
+            let v: f64 = self
+                .layout
+                .fixed_row(r)
+                .iter()
+                .filter(|(col, _)| *col < n)
+                .map(|(col, a)| a * x[*col])
+                .sum();
+            if v - self.b_fixed[r] > GENERATION_TOL {
+                self.kept_fixed[r] = true;
+                added = true;
+            }
+        }
+        for c in 0..self.kept.len() {
+            if self.kept[c] || !self.valid[c] {
+                continue;
+            }
+            let s = self.layout.step_of(c);
+            let mut v = -self.rhs[c];
+            for j in 0..DOF {
+                v += self.coef[c][j] * x[s * DOF + j];
+            }
+            if self.layout.is_human(c) {
+                v -= x[n + s];
+            }
+            if v > GENERATION_TOL {
+                self.kept[c] = true;
+                added = true;
+            }
+        }
+        added
     }
 
     /// Per-step human clearance: the full `human_clearance`, except that a human already
@@ -392,7 +591,7 @@ impl CfsPlanner {
         self.x_ref = x;
     }
 
-    /// Linearises the distance constraints around `x_ref` (writes `a_nz` and `b`) and returns
+    /// Linearises the distance constraints around `x_ref` (writes the candidates' coefficients, right-hand sides and gaps) and returns
     /// the exact clearances of `x_ref`.
     fn linearise(&mut self, t: f64, occupancy: &[(f64, HumanState)]) -> Evaluation {
         let h = self.params.horizon;
@@ -422,17 +621,17 @@ impl CfsPlanner {
                 };
                 let best = closest_links(&self.poses, &target);
                 for (k, slot) in best.iter().enumerate() {
-                    let row = self.layout.dist_row(s, o, k);
+                    let c = self.layout.candidate(s, o, k);
                     match slot {
                         Some((link, sep)) => {
                             let jac = self.model.point_jacobian(&self.poses, *link, &sep.point_a);
                             let grad: RowSVector<f64, DOF> = sep.normal.transpose() * jac;
                             for j in 0..DOF {
-                                self.a_nz[self.layout.dist_nz[s * DOF + j]
-                                    + o * LINKS_PER_OBSTACLE
-                                    + k] = -grad[j];
+                                self.coef[c][j] = -grad[j];
                             }
-                            self.b[row] = sep.distance - (grad * q)[0] - clearance;
+                            self.rhs[c] = sep.distance - (grad * q)[0] - clearance;
+                            self.gap[c] = sep.distance - clearance;
+                            self.valid[c] = true;
                             if k == 0 {
                                 if o < n_static {
                                     eval.min_static = eval.min_static.min(sep.distance);
@@ -444,14 +643,7 @@ impl CfsPlanner {
                                 }
                             }
                         }
-                        None => {
-                            for j in 0..DOF {
-                                self.a_nz[self.layout.dist_nz[s * DOF + j]
-                                    + o * LINKS_PER_OBSTACLE
-                                    + k] = 0.0;
-                            }
-                            self.b[row] = INACTIVE_RHS;
-                        }
+                        None => self.valid[c] = false,
                     }
                 }
             }

@@ -158,17 +158,28 @@ impl Cost {
 /// Row layout of the constraint matrix `A x ≤ b` (x = joints step-major, n = H·DOF, then one
 /// slack σ_s ≥ 0 per step for the human rows):
 /// `[0,n)` upper position limits, `[n,2n)` lower position limits, `[2n,3n)` forward velocity
-/// limits, `[3n,4n)` backward velocity limits, then the distance rows
-/// `4n + (s·n_obs + o)·K + k` (the human rows of step s also carry `−σ_s`), then `−σ_s ≤ 0`.
+/// limits, `[3n,4n)` backward velocity limits, then the *kept* distance rows in candidate order
+/// (the human rows of step s also carry `−σ_s`), then `−σ_s ≤ 0`.
+///
+/// The distance candidates are indexed `c = (s·n_obs + o)·K + k` (step s, obstacle o — the
+/// static boxes, then the wrist and the forearm —, k-th closest link). Only the candidates that
+/// can bind are rows of the QP (see `CfsPlanner::plan`), so the pattern depends on the kept set.
 #[derive(Debug, Clone)]
 pub(super) struct Layout {
     pub(super) h: usize,
+    pub(super) n_static: usize,
     pub(super) n_obs: usize,
-    /// Index in `nzval` of the first distance entry of each column.
-    pub(super) dist_nz: Vec<usize>,
 }
 
 impl Layout {
+    pub(super) fn new(h: usize, n_static: usize) -> Self {
+        Self {
+            h,
+            n_static,
+            n_obs: n_static + 2,
+        }
+    }
+
     pub(super) fn n(&self) -> usize {
         self.h * DOF
     }
@@ -177,36 +188,77 @@ impl Layout {
         self.n_obs * LINKS_PER_OBSTACLE
     }
 
-    pub(super) fn m(&self) -> usize {
-        4 * self.n() + self.h * self.rows_per_step() + self.h
+    /// Number of distance candidates.
+    pub(super) fn candidates(&self) -> usize {
+        self.h * self.rows_per_step()
     }
 
-    pub(super) fn slack_row(&self, s: usize) -> usize {
-        4 * self.n() + self.h * self.rows_per_step() + s
+    pub(super) fn candidate(&self, s: usize, o: usize, k: usize) -> usize {
+        (s * self.n_obs + o) * LINKS_PER_OBSTACLE + k
     }
 
-    pub(super) fn dist_row(&self, s: usize, o: usize, k: usize) -> usize {
-        4 * self.n() + (s * self.n_obs + o) * LINKS_PER_OBSTACLE + k
+    /// Step of candidate `c`.
+    pub(super) fn step_of(&self, c: usize) -> usize {
+        c / self.rows_per_step()
     }
 
-    /// The constraint matrix with its fixed pattern (distance entries 0).
-    pub(super) fn matrix(h: usize, n_static: usize) -> (Self, CscMatrix<f64>) {
-        let n = h * DOF;
-        let n_obs = n_static + 2;
-        let mut layout = Self {
-            h,
-            n_obs,
-            dist_nz: vec![0; n],
-        };
-        let mut colptr = Vec::with_capacity(n + 1);
-        let mut rowval = Vec::new();
-        let mut nzval = Vec::new();
-        colptr.push(0);
+    /// Whether candidate `c` is a human row (carries the step's slack).
+    pub(super) fn is_human(&self, c: usize) -> bool {
+        (c / LINKS_PER_OBSTACLE) % self.n_obs >= self.n_static
+    }
+
+    /// The fixed row `r` (`0..4n`, see the layout above) as `(column, coefficient)` pairs.
+    pub(super) fn fixed_row(&self, r: usize) -> [(usize, f64); 2] {
+        let n = self.n();
+        let (kind, col) = (r / n, r % n);
+        let prev = col.checked_sub(DOF);
+        let none = (usize::MAX, 0.0);
+        match kind {
+            0 => [(col, 1.0), none],
+            1 => [(col, -1.0), none],
+            2 => [(col, 1.0), prev.map_or(none, |p| (p, -1.0))],
+            _ => [(col, -1.0), prev.map_or(none, |p| (p, 1.0))],
+        }
+    }
+
+    /// Fills `a` (pattern and values) with the kept fixed rows and the kept distance rows,
+    /// whose coefficients on the joints of their step are `coef[c]`, and the slack rows;
+    /// returns the number of rows. Row numbers keep the layout's order.
+    pub(super) fn assemble(
+        &self,
+        kept_fixed: &[bool],
+        kept: &[bool],
+        coef: &[[f64; DOF]],
+        row_of: &mut [usize],
+        a: &mut CscMatrix<f64>,
+    ) -> usize {
+        let (h, n) = (self.h, self.n());
+        let mut next = 0;
+        for (r, &k) in row_of[..4 * n].iter_mut().zip(kept_fixed) {
+            if k {
+                *r = next;
+                next += 1;
+            }
+        }
+        for (r, &k) in row_of[4 * n..].iter_mut().zip(kept) {
+            if k {
+                *r = next;
+                next += 1;
+            }
+        }
+        let m = next + h;
+        a.colptr.clear();
+        a.rowval.clear();
+        a.nzval.clear();
+        a.colptr.push(0);
+        let per = self.rows_per_step();
         for col in 0..n {
             let s = col / DOF;
             let mut push = |r: usize, v: f64| {
-                rowval.push(r);
-                nzval.push(v);
+                if kept_fixed[r] {
+                    a.rowval.push(row_of[r]);
+                    a.nzval.push(v);
+                }
             };
             push(col, 1.0);
             push(n + col, -1.0);
@@ -218,27 +270,27 @@ impl Layout {
             if s + 1 < h {
                 push(3 * n + col + DOF, 1.0);
             }
-            layout.dist_nz[col] = rowval.len();
-            for o in 0..n_obs {
-                for k in 0..LINKS_PER_OBSTACLE {
-                    rowval.push(layout.dist_row(s, o, k));
-                    nzval.push(0.0);
+            for c in s * per..(s + 1) * per {
+                if kept[c] {
+                    a.rowval.push(row_of[4 * n + c]);
+                    a.nzval.push(coef[c][col % DOF]);
                 }
             }
-            colptr.push(rowval.len());
+            a.colptr.push(a.rowval.len());
         }
         for s in 0..h {
-            for o in n_static..n_obs {
-                for k in 0..LINKS_PER_OBSTACLE {
-                    rowval.push(layout.dist_row(s, o, k));
-                    nzval.push(-1.0);
+            for c in s * per..(s + 1) * per {
+                if kept[c] && self.is_human(c) {
+                    a.rowval.push(row_of[4 * n + c]);
+                    a.nzval.push(-1.0);
                 }
             }
-            rowval.push(layout.slack_row(s));
-            nzval.push(-1.0);
-            colptr.push(rowval.len());
+            a.rowval.push(next + s);
+            a.nzval.push(-1.0);
+            a.colptr.push(a.rowval.len());
         }
-        let m = layout.m();
-        (layout, CscMatrix::new(m, n + h, colptr, rowval, nzval))
+        a.m = m;
+        a.n = n + h;
+        m
     }
 }

@@ -290,3 +290,136 @@ fn invalid_parameters_give_their_errors() {
         Err(CfsParamError::Obstacles(_))
     ));
 }
+
+/// Disk → RAM with a static human on the straight line (the planner benchmark's problem, with
+/// the cell's own boxes): the case where pruning and constraint generation both act.
+fn blocked_disk_to_ram(
+    m: &RobotModel,
+) -> (Workcell, JointVector, JointVector, Vec<(f64, HumanState)>) {
+    let cell = Workcell::experiment(m).unwrap();
+    let (q0, goal) = (cell.task.disk.q, cell.task.ram.q);
+    let (fl, off) = m.flange();
+    let mid = q0 + (goal - q0) * 0.5;
+    let wrist = m.frame_pose(&m.fk(&mid), fl, &off).translation.vector;
+    let human = HumanState {
+        elbow: Some(wrist + nalgebra::Vector3::new(0.25, -0.05, 0.05)),
+        ..HumanState::wrist_at(wrist)
+    };
+    (cell, q0, goal, vec![(0.0, human)])
+}
+
+/// The clearance of every robot link to every obstacle part — not only the linearised
+/// candidates — at each plan point is at least what the planner was asked for.
+fn assert_clears_every_pair(
+    m: &RobotModel,
+    planner: &CfsPlanner,
+    cell: &Workcell,
+    plan: &Plan,
+    human: &HumanState,
+) {
+    let p = planner.params();
+    for (s, q) in plan.points()[1..].iter().enumerate() {
+        let poses = m.fk(q);
+        for c in 0..poses.n_capsules {
+            let link = poses.capsule_links[c];
+            if link == 0 {
+                continue;
+            }
+            for part in human.body(&p.radii).parts().iter().flatten() {
+                let d = capsule_capsule(&poses.capsules[c], &part.capsule).distance;
+                assert!(
+                    d >= planner.human_clearance_at(s) - 1e-3,
+                    "step {s} link {link}: human {d}"
+                );
+            }
+            for b in cell.obstacles.iter().filter(|b| b.checks_link(link)) {
+                let d = crate::geometry::capsule_box(&poses.capsules[c], b)
+                    .expect("checked link")
+                    .distance;
+                assert!(
+                    d >= p.static_clearance - 1e-3,
+                    "step {s} link {link}: {} {d}",
+                    b.name
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn pruned_qps_give_the_full_qp_solution_and_clear_every_pair() {
+    let m = model();
+    let (cell, q0, goal, occ) = blocked_disk_to_ram(&m);
+    let params = CfsParams {
+        horizon: 30,
+        dt: 4.0 / 30.0,
+        ..CfsParams::default()
+    };
+    let mut pruned = CfsPlanner::new(&m, &cell.obstacles, params.clone()).unwrap();
+    let mut full = CfsPlanner::new(&m, &cell.obstacles, params.clone()).unwrap();
+    full.set_row_pruning(false);
+    let qd0 = JointVector::zeros();
+
+    // Iteration by iteration from the same first iterate: the same QP solutions, although the
+    // pruned QPs hold a fraction of the rows.
+    let full_rows = 4 * full.layout.n() + full.layout.candidates() + params.horizon;
+    for k in 1..=3 {
+        let limited = CfsParams {
+            max_iterations: k,
+            ..params.clone()
+        };
+        let mut p = CfsPlanner::new(&m, &cell.obstacles, limited.clone()).unwrap();
+        let mut f = CfsPlanner::new(&m, &cell.obstacles, limited).unwrap();
+        f.set_row_pruning(false);
+        p.plan(0.0, &q0, &qd0, &goal, &occ);
+        f.plan(0.0, &q0, &qd0, &goal, &occ);
+        // clarabel stops at a relative gap of 1e-5, so the objectives agree to about that;
+        // the objective is flat along the slack-penalised first QP, so its iterates may differ
+        // by centiradians at equal cost.
+        let (op, of) = (p.solver.solution.obj_val, f.solver.solution.obj_val);
+        assert!(
+            (op - of).abs() <= 2e-5 * of.abs().max(1.0),
+            "iteration {k}: QP objective {op} vs {of}"
+        );
+        let (jp, jf) = (
+            p.cost.value(&p.x_ref, &q0, &qd0, &goal),
+            f.cost.value(&f.x_ref, &q0, &qd0, &goal),
+        );
+        assert!(
+            (jp - jf).abs() <= 1e-3 * jf,
+            "iteration {k}: J {jp} vs {jf}"
+        );
+        assert_eq!(f.a.m, full_rows, "the full QP keeps every row");
+        assert!(
+            p.a.m * 2 < full_rows,
+            "iteration {k}: {} of {full_rows} rows kept",
+            p.a.m
+        );
+    }
+
+    // Whole replans: both converge to the same cost; the pruned plan clears every pair.
+    let a = pruned.plan(0.0, &q0, &qd0, &goal, &occ);
+    let b = full.plan(0.0, &q0, &qd0, &goal, &occ);
+    assert!(
+        a.converged() && b.converged(),
+        "{:?} {:?}",
+        a.source,
+        b.source
+    );
+    assert_eq!(b.qp_solves, b.iterations, "nothing to add to the full QP");
+    assert!(
+        a.qp_solves > a.iterations,
+        "this case needs constraint generation: {} solves, {} iterations",
+        a.qp_solves,
+        a.iterations
+    );
+    assert!(
+        (a.plan.cost - b.plan.cost).abs() <= params.cost_tolerance * b.plan.cost,
+        "pruned {} vs full {}",
+        a.plan.cost,
+        b.plan.cost
+    );
+    check_limits(&m, &a.plan, params.velocity_scale);
+    assert_clears_every_pair(&m, &pruned, &cell, &a.plan, &occ[0].1);
+    assert!(a.plan.min_human_distance >= params.human_clearance - 1e-3);
+}
