@@ -1,8 +1,8 @@
 //! # serocs-bridge
 //!
-//! Everything in serocs that touches the outside world: the plots and reports of the
-//! studies. Later modules: the FANUC simple_message link and its simulated controller,
-//! LCM telemetry, the ROS 1 shim and MCAP recording.
+//! Everything in serocs that touches the outside world: the FANUC simple_message link and its
+//! simulated controller, LCM telemetry, the ROS 1 shim, MCAP recording, the real-time helpers
+//! and the planner thread of `serocs run`, and the plots and reports of the studies.
 //!
 //! Protocols are written sans-IO (types → codec → state machine taking `now`) with a thin
 //! transport over std sockets and threads on top.
@@ -10,6 +10,7 @@
 pub mod config;
 pub mod fanuc;
 pub mod lcm;
+pub mod planner_thread;
 pub mod queue;
 pub mod record;
 pub mod record_session;

@@ -38,10 +38,10 @@
 use nalgebra::Vector3;
 
 use crate::cfs::{CfsParamError, CfsParams, CfsPlanner, Plan, PlanSource, ReplanTrigger};
-use crate::replan::{PlanReply, PlanRequest};
 use crate::predict::{
     MAX_HORIZON, OnlinePredictor, PredictConfig, PredictError, PredictorKind, TrainedModels,
 };
+use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
 use crate::ssa::{HumanState, MAX_HUMAN_STATES, SafetyController, SsaParamError, SsaParams};
 use crate::telemetry::{

@@ -7,8 +7,10 @@ use nalgebra::Vector3;
 use serocs_control::cell::{
     Cell, CellConfig, CellError, CellInput, HumanObservation, MeasuredState,
 };
+use serocs_control::cfs::CfsPlanner;
 use serocs_control::data::synthetic::{MotionPath, SubjectParams, dataset};
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
+use serocs_control::replan::{self, PlanRequest};
 use serocs_control::robot::{JointVector, RobotModel};
 use serocs_control::study::{
     Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial,
@@ -332,6 +334,110 @@ fn extra_ticks_between_deadlines_do_not_speed_the_setpoint_up() {
     assert!(
         (with_extra - periodic).amax() < 0.25 * travel,
         "periodic {periodic:?} with extra ticks {with_extra:?}"
+    );
+}
+
+/// A cell that plans outside the tick, and the planner that answers it.
+fn deferred_cell() -> (Cell, CfsPlanner) {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::NoPrediction,
+        plan_in_tick: false,
+        ..CellConfig::default()
+    };
+    let planner = CfsPlanner::new(&f.model, &f.workcell.obstacles, cfg.cfs.clone()).unwrap();
+    (
+        Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap(),
+        planner,
+    )
+}
+
+#[test]
+fn replans_solved_outside_the_tick_arrive_late_and_drive_the_task() {
+    // The reply comes 10 ticks after the request, as from a planner thread; the arm follows
+    // its setpoints exactly. The cell must hold until the first plan, then reach the Disk.
+    let (mut c, mut planner) = deferred_cell();
+    let dt = c.config().period;
+    let mut q = fixture().workcell.task.idle.q;
+    let mut in_flight: Option<(usize, PlanRequest)> = None;
+    let mut requests = 0;
+    for k in 0..1500 {
+        let t = k as f64 * dt;
+        if let Some((due, req)) = in_flight
+            && k >= due
+        {
+            c.accept_plan(&replan::solve(&mut planner, &req));
+            in_flight = None;
+        }
+        let cmd = c.step(&CellInput::at(t, state(q), obs(t, far_wrist())));
+        assert!(!cmd.hold);
+        if k < 10 {
+            // Before the first reply: the hold plan keeps the arm where it is.
+            assert!((cmd.q - q).amax() < 1e-6, "tick {k} moved before any plan");
+        }
+        q = cmd.q;
+        if let Some(req) = c.take_plan_request() {
+            requests += 1;
+            in_flight = Some((k + 10, req));
+        }
+        if c.telemetry().robot.task_phase >= 2 {
+            break;
+        }
+    }
+    assert!(
+        requests >= 2,
+        "one request per new goal at least: {requests}"
+    );
+    let tel = c.telemetry();
+    assert!(
+        tel.robot.task_phase >= 2,
+        "the Disk was not reached: phase {}",
+        tel.robot.task_phase
+    );
+    assert!(tel.plan.replans >= 1 && tel.plan.converged);
+    assert_eq!(c.stale_plan_replies(), 0);
+}
+
+#[test]
+fn stale_or_duplicate_plan_replies_are_dropped_and_counted() {
+    let (mut c, mut planner) = deferred_cell();
+    let q0 = fixture().workcell.task.idle.q;
+    c.step(&CellInput::at(0.0, state(q0), obs(0.0, far_wrist())));
+    let req = c
+        .take_plan_request()
+        .expect("the first tick asks for a plan");
+    let reply = replan::solve(&mut planner, &req);
+    c.accept_plan(&reply);
+    assert_eq!(c.plan().goal, reply.outcome.plan.goal);
+    assert_eq!(c.stale_plan_replies(), 0);
+    // The same reply again, and one for a request never made.
+    c.accept_plan(&reply);
+    let mut unknown = reply;
+    unknown.id += 5;
+    c.accept_plan(&unknown);
+    assert_eq!(c.stale_plan_replies(), 2);
+    // A reply for a goal not in force: a close human makes the cell ask again (after the
+    // trigger's least interval), and the answer comes back planned towards another goal.
+    let t = 0.6;
+    c.step(&CellInput::at(
+        t,
+        state(q0),
+        obs(t, Vector3::new(0.45, 0.0, 0.35)),
+    ));
+    let second = c
+        .take_plan_request()
+        .expect("a close human triggers a replan");
+    let mut other = second;
+    other.goal = q0 + JointVector::from_element(0.2);
+    let wrong_goal = replan::solve(&mut planner, &other);
+    assert!(wrong_goal.outcome.converged());
+    let before = c.stale_plan_replies();
+    c.accept_plan(&wrong_goal);
+    assert_eq!(c.stale_plan_replies(), before + 1);
+    assert_eq!(
+        c.plan().goal,
+        reply.outcome.plan.goal,
+        "the plan in force stays"
     );
 }
 

@@ -7,9 +7,11 @@
 //! status line, and the session's safety, efficiency and prediction error at the end.
 //!
 //! Threads (see docs/architecture.md): this thread runs the control tick at absolute deadlines
-//! and touches only non-blocking handles — the FANUC client's latest-state/latest-command
-//! slots, and drop-oldest queues to the LCM publisher, the ROS bridge and the recorder. Every
-//! other thread belongs to one of those components.
+//! (under SCHED_FIFO when permitted), plus an extra tick as soon as a fresh controller state
+//! arrives, and touches only non-blocking handles — the FANUC client's latest-state/
+//! latest-command slots, the planner thread's request/reply slots (CFS replans never run in
+//! the tick), and drop-oldest queues to the LCM publisher, the ROS bridge and the recorder.
+//! Every other thread belongs to one of those components.
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -24,11 +26,13 @@ use serocs_bridge::fanuc::message::TriState;
 use serocs_bridge::fanuc::motion_link::JointCommand;
 use serocs_bridge::fanuc::sim::{SimConfig, SimController};
 use serocs_bridge::fanuc::telemetry::link_telemetry;
+use serocs_bridge::planner_thread::PlannerThread;
 use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
 use serocs_bridge::rt::{Ticker, Trigger};
 use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
 use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, MeasuredState};
+use serocs_control::cfs::CfsPlanner;
 use serocs_control::data::synthetic::{MotionPath, SubjectParams};
 use serocs_control::metrics::{Frame, TrialAccumulator};
 use serocs_control::predict::PredictorKind;
@@ -161,6 +165,8 @@ fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
     c.cfs.max_iterations = cfg.cfs.max_iterations;
     c.cfs.tolerance = cfg.cfs.tolerance;
     c.replan_distance = cfg.cfs.replan_distance;
+    // Replans run on the planner thread: a solve is several periods at 250 Hz.
+    c.plan_in_tick = false;
     c
 }
 
@@ -276,8 +282,14 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         None
     };
 
-    // The cell and the human.
+    // The cell, its planner thread and the human.
     let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
+    let planner = PlannerThread::spawn(CfsPlanner::new(
+        &model,
+        &workcell.obstacles,
+        cell_cfg.cfs.clone(),
+    )?)
+    .context("starting the planner thread")?;
     let sim_human = SimHuman::new(&cfg.human.motions, cfg.human.seed);
     let mut sensor = KinectSensor::new(
         SensorParams {
@@ -453,7 +465,13 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             timing: last_timing,
             external_faults: external,
         };
+        if let Some(reply) = planner.try_reply() {
+            cell.accept_plan(&reply);
+        }
         let cmd = cell.step(&input);
+        if let Some(request) = cell.take_plan_request() {
+            planner.submit(request);
+        }
         if cmd.hold {
             if !held {
                 client.stop();
@@ -613,6 +631,19 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             );
         }
     }
+    if args.bench {
+        let p = planner.stats();
+        println!(
+            "  replans on the planner thread: {} solved, {} superseded before a solve, {} stale replies dropped; solve p50 {:.1} ms p99 {:.1} ms max {:.1} ms",
+            p.solved,
+            p.replaced,
+            cell.stale_plan_replies(),
+            p.solve_time.quantile(0.5) * 1e3,
+            p.solve_time.quantile(0.99) * 1e3,
+            p.solve_time.max() * 1e3,
+        );
+    }
+    planner.shutdown();
     if let Some(l) = lcm {
         let s = l.shutdown()?;
         tracing::info!("LCM: {s:?}");
