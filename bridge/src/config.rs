@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use serocs_control::geometry::HumanRadii;
+use serocs_control::predict::PredictorKind;
 use serocs_control::ssa::SsaParams;
 use serocs_control::telemetry::MAX_PLAN_POINTS;
 
@@ -129,20 +130,24 @@ impl Default for HumanConfig {
     }
 }
 
-/// Which human motion predictor runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PredictorKind {
-    /// No prediction: the planners see the current wrist position only.
-    None,
-    /// Offline linear regression (needs `model`).
-    Lr,
-    /// Linear regression adapted online by RLS-PAA (starts from `model`, or from zero).
-    LrRls,
-    /// Offline neural network (needs `model`).
-    Nn,
-    /// Neural network whose last layer is adapted online by RLS-PAA (needs `model`).
-    SemiAdaptive,
+/// `predictor.kind` in the file: [`PredictorKind`] by its command-line name (`none`, `lr`,
+/// `lr-rls`, `nn`, `semi-adaptive`, [`PredictorKind::name`]). The control crate's own serde
+/// form (variant names) stays what model files use; the configuration speaks the names
+/// `serocs run --predictor` takes.
+mod predictor_kind_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use serocs_control::predict::PredictorKind;
+
+    pub(super) fn serialize<S: Serializer>(k: &PredictorKind, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(k.name())
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PredictorKind, D::Error> {
+        const NAMES: [&str; 5] = ["none", "lr", "lr-rls", "nn", "semi-adaptive"];
+        let name = String::deserialize(d)?;
+        name.parse()
+            .map_err(|_| serde::de::Error::unknown_variant(&name, &NAMES))
+    }
 }
 
 /// `[predictor]`: human motion prediction.
@@ -151,6 +156,7 @@ pub enum PredictorKind {
 pub struct PredictorConfig {
     /// `none`, `lr`, `lr-rls`, `nn` or `semi-adaptive`. Default `semi-adaptive` (the paper's
     /// best model).
+    #[serde(with = "predictor_kind_name")]
     pub kind: PredictorKind,
     /// Model file written by `serocs train`. Default empty: the models are trained at start-up
     /// on the shipped synthetic set.
@@ -708,6 +714,19 @@ mod tests {
         let text = "[predictor]\nkind = \"lstm\"\n";
         let e = RunConfig::parse(text, "f.toml").unwrap_err().to_string();
         assert!(e.contains("predictor.kind: unknown variant `lstm`"), "{e}");
+    }
+
+    #[test]
+    fn predictor_kind_is_the_control_type_by_its_cli_name() {
+        for k in PredictorKind::ALL {
+            let text = format!("[predictor]\nkind = \"{}\"\n", k.name());
+            assert_eq!(RunConfig::parse(&text, "f.toml").unwrap().predictor.kind, k);
+            let mut c = RunConfig::default();
+            c.apply_override("predictor.kind", k.name()).unwrap();
+            assert_eq!(c.predictor.kind, k);
+        }
+        let shown = toml::to_string(&RunConfig::default()).unwrap();
+        assert!(shown.contains("kind = \"semi-adaptive\""), "{shown}");
     }
 
     #[test]

@@ -131,15 +131,12 @@ impl HumanMotion for SimHuman {
 }
 
 fn predictor_kind(cfg: &RunConfig, flag: Option<&str>) -> anyhow::Result<PredictorKind> {
-    let name = match flag {
-        Some(f) => f.to_string(),
-        None => serde_json::to_value(cfg.predictor.kind)?
-            .as_str()
-            .unwrap_or("semi-adaptive")
-            .to_string(),
-    };
-    name.parse::<PredictorKind>()
-        .map_err(|e| anyhow::anyhow!("predictor.kind: {e}"))
+    match flag {
+        Some(f) => f
+            .parse::<PredictorKind>()
+            .map_err(|e| anyhow::anyhow!("--predictor: {e}")),
+        None => Ok(cfg.predictor.kind),
+    }
 }
 
 fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
