@@ -18,6 +18,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serocs_control::geometry::HumanRadii;
 use serocs_control::predict::PredictorKind;
+
+use crate::human_feed::PlacementKind;
 use serocs_control::ssa::SsaParams;
 use serocs_control::telemetry::MAX_PLAN_POINTS;
 
@@ -91,7 +93,8 @@ pub enum HumanSource {
     Ros,
     /// An LCM channel (`channel`).
     Lcm,
-    /// A recorded CSV trajectory replayed at its own timestamps (`csv`).
+    /// Recorded trajectories (`csv`: a CSV file or a human_assembly directory) replayed at
+    /// their own timestamps through the simulated tracker, looping.
     Csv,
 }
 
@@ -107,8 +110,19 @@ pub struct HumanConfig {
     pub frame: String,
     /// LCM channel of the wrist point (source `lcm`). Default `HUMAN_WRIST`.
     pub channel: String,
-    /// CSV file to replay (source `csv`). Default empty (required for `csv`).
+    /// Recorded humans to replay (source `csv`): a CSV trajectory file (the control crate's
+    /// format, `serocs_control::data::csv`) or a human_assembly directory. Default empty
+    /// (required for `csv`).
     pub csv: PathBuf,
+    /// How the recording is put into `base_link` (source `csv`): `auto` (a human_assembly
+    /// directory is camera-facing-robot, a CSV keeps its axes), `camera-facing-robot` or
+    /// `identity`. Default `auto`.
+    pub placement: PlacementKind,
+    /// Where each recorded trajectory's mean wrist is placed, `base_link`, m (source `csv`).
+    /// Default the synthetic human's rest pose (0.95, −0.22, 0.12).
+    pub anchor: [f64; 3],
+    /// Frame rate of a human_assembly recording, Hz (undocumented upstream). Default 20.
+    pub frame_rate_hz: f64,
     /// Action labels (0–3) the simulated human performs in order (source `sim`).
     /// Default `[0, 1, 2, 3]`.
     pub motions: Vec<u8>,
@@ -124,6 +138,9 @@ impl Default for HumanConfig {
             frame: "base_link".into(),
             channel: "HUMAN_WRIST".into(),
             csv: PathBuf::new(),
+            placement: PlacementKind::Auto,
+            anchor: serocs_control::data::synthetic::REST.into(),
+            frame_rate_hz: serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ,
             motions: vec![0, 1, 2, 3],
             seed: 0,
         }

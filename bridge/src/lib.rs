@@ -9,6 +9,7 @@
 
 pub mod config;
 pub mod fanuc;
+pub mod human_feed;
 pub mod lcm;
 pub mod queue;
 pub mod record;

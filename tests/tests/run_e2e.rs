@@ -11,36 +11,7 @@ mod ros1_support;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use serocs_tests::workspace_root;
-
-/// Builds (if needed) and returns the `serocs` binary of this workspace.
-fn serocs_binary() -> std::path::PathBuf {
-    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let out = ros1_support::run_bounded(
-        {
-            let mut c = Command::new(cargo);
-            c.current_dir(workspace_root()).args([
-                "build",
-                "-p",
-                "serocs-bridge",
-                "--bin",
-                "serocs",
-                "--locked",
-            ]);
-            c
-        },
-        Duration::from_secs(900),
-    );
-    assert!(
-        out.status.success(),
-        "building serocs: {}",
-        ros1_support::text(&out)
-    );
-    let target = std::env::var_os("CARGO_TARGET_DIR")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| workspace_root().join("target"));
-    target.join("debug/serocs")
-}
+use serocs_tests::{serocs_binary, workspace_root};
 
 #[test]
 fn serocs_run_with_rosmaster_lcm_and_mcap() {

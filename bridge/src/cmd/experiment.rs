@@ -23,7 +23,7 @@ use serocs_control::metrics::MeanVar;
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
 use serocs_control::robot::RobotModel;
 use serocs_control::sim::HumanMotion;
-use serocs_control::sim::recorded::{Placement, RecordedHuman};
+use serocs_control::sim::recorded::RecordedHuman;
 use serocs_control::study::{
     Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial,
 };
@@ -144,37 +144,13 @@ struct Setup {
 /// Loads recorded humans: a directory is a human_assembly set (camera optical frame), a file
 /// a CSV trajectory set (already z-up). Returns the humans and a line for the report.
 fn load_recorded(path: &Path, frame_rate: f64) -> anyhow::Result<(Vec<RecordedHuman>, String)> {
-    let (trajectories, placement, what) = if path.is_dir() {
-        let set = serocs_control::data::human_assembly::load(path, frame_rate)?;
-        (
-            set.trajectories,
-            Placement::camera_facing_robot(),
-            format!(
-                "human_assembly at {frame_rate} Hz (assumed: undocumented upstream), camera-facing-robot placement"
-            ),
-        )
-    } else {
-        (
-            serocs_control::data::csv::load(path)?,
-            Placement::identity_rotation(),
-            "CSV, axes kept".to_string(),
-        )
-    };
-    let humans: Vec<RecordedHuman> = trajectories
-        .iter()
-        .filter_map(|t| RecordedHuman::new(t, &placement))
-        .collect();
-    anyhow::ensure!(
-        !humans.is_empty(),
-        "{}: no trajectory with two or more samples",
-        path.display()
-    );
-    let line = format!(
-        "Humans: {} recorded trajectories from `{}` ({what}; mean wrist placed at the synthetic rest pose, docs in control/src/sim/recorded.rs).",
-        humans.len(),
-        path.display()
-    );
-    Ok((humans, line))
+    let loaded = serocs_bridge::human_feed::load_recording(
+        path,
+        frame_rate,
+        serocs_bridge::human_feed::PlacementKind::Auto,
+        serocs_control::data::synthetic::REST,
+    )?;
+    Ok((loaded.humans, format!("Humans: {}.", loaded.description)))
 }
 
 fn study_config(args: &Args, cell: CellConfig) -> StudyConfig {

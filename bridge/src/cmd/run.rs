@@ -24,17 +24,16 @@ use serocs_bridge::fanuc::message::TriState;
 use serocs_bridge::fanuc::motion_link::JointCommand;
 use serocs_bridge::fanuc::sim::{SimConfig, SimController};
 use serocs_bridge::fanuc::telemetry::link_telemetry;
+use serocs_bridge::human_feed::{self, HumanFeed};
 use serocs_bridge::rt::Ticker;
 use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
 use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
-use serocs_control::cell::{Cell, CellConfig, CellInput, HumanObservation, MeasuredState};
-use serocs_control::data::synthetic::{MotionPath, SubjectParams};
+use serocs_control::cell::{Cell, CellConfig, CellInput, MeasuredState};
 use serocs_control::metrics::{Frame, TrialAccumulator};
 use serocs_control::predict::PredictorKind;
 use serocs_control::robot::{JointVector, RobotModel};
-use serocs_control::sim::HumanMotion;
-use serocs_control::sim::sensing::{KinectSensor, SensorParams};
+use serocs_control::sim::sensing::SensorParams;
 use serocs_control::study::{StudyConfig, reference_run};
 use serocs_control::telemetry::{TimingTelemetry, fault};
 use serocs_control::workcell::Workcell;
@@ -82,51 +81,6 @@ fn ros_arg(s: &str) -> Result<String, String> {
         Ok(s.to_string())
     } else {
         Err(format!("`{s}` is not a ROS argument (name:=value)"))
-    }
-}
-
-/// The simulated human of `serocs run`: the configured motions one after another, each a
-/// fresh execution by one synthetic subject, repeating.
-struct SimHuman {
-    paths: Vec<MotionPath>,
-    cycle: f64,
-}
-
-impl SimHuman {
-    fn new(motions: &[u8], seed: u64) -> Self {
-        let subject = SubjectParams::sample(101 + seed % 4);
-        let paths: Vec<MotionPath> = motions
-            .iter()
-            .enumerate()
-            .map(|(i, &m)| MotionPath::new(u32::from(m), &subject, 1, seed * 97 + i as u64))
-            .collect();
-        let cycle = paths.iter().map(|p| p.duration()).sum::<f64>().max(1e-3);
-        Self { paths, cycle }
-    }
-
-    fn locate(&self, t: f64) -> (&MotionPath, f64) {
-        let mut local = t.rem_euclid(self.cycle);
-        for p in &self.paths {
-            if local <= p.duration() {
-                return (p, local);
-            }
-            local -= p.duration();
-        }
-        let last = self.paths.last().expect("at least one motion");
-        (last, last.duration())
-    }
-}
-
-impl HumanMotion for SimHuman {
-    fn wrist(&self, t: f64) -> Vector3<f64> {
-        let (p, local) = self.locate(t);
-        p.position(local)
-    }
-    fn action(&self, t: f64) -> u32 {
-        self.locate(t).0.motion()
-    }
-    fn duration(&self) -> f64 {
-        f64::INFINITY
     }
 }
 
@@ -179,11 +133,6 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     }
     let cfg = RunConfig::from_sources(args.config.as_deref(), &set)?;
     let kind = predictor_kind(&cfg, args.predictor.as_deref())?;
-    anyhow::ensure!(
-        cfg.human.source != HumanSource::Csv,
-        "human.source = \"csv\": replaying a recorded CSV in serocs run is not supported yet \
-         (use human.source = sim, ros or lcm)"
-    );
     let shutdown = Shutdown::new();
     let _signals = shutdown
         .install_signal_handlers()
@@ -275,22 +224,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 
     // The cell and the human.
     let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
-    let sim_human = SimHuman::new(&cfg.human.motions, cfg.human.seed);
-    let mut sensor = KinectSensor::new(
-        SensorParams {
-            rate_hz: cfg.rates.human_hz,
-            ..SensorParams::default()
-        },
-        cfg.human.seed ^ 0x5e,
-    );
-    let ros_human = ros.as_ref().map(|r| r.human_receiver());
-    let lcm_human = if cfg.human.source == HumanSource::Lcm {
-        Some(serocs_bridge::lcm::HumanInputSubscriber::spawn(
-            &lcm_url, 64, 0,
-        )?)
-    } else {
-        None
-    };
+    let mut human_feed = human_feed(&cfg, &lcm_url, ros.as_ref())?;
 
     let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
     let cpu_before = cpu::threads();
@@ -382,38 +316,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         let motion_possible = connected && fresh && health.fault.is_none() && !estop && !drives_off;
 
         // The human.
-        let human = match cfg.human.source {
-            HumanSource::Sim | HumanSource::Csv => {
-                sensor.poll(t, &sim_human).map(|o| HumanObservation {
-                    t_capture: o.t_capture,
-                    wrist: o.wrist,
-                    elbow: o.elbow,
-                    action: o.action,
-                })
-            }
-            HumanSource::Ros => {
-                ros_human
-                    .as_ref()
-                    .and_then(|q| q.try_pop())
-                    .map(|h| HumanObservation {
-                        t_capture: t,
-                        wrist: h.wrist,
-                        elbow: None,
-                        action: h.action.unwrap_or(0),
-                    })
-            }
-            HumanSource::Lcm => {
-                lcm_human
-                    .as_ref()
-                    .and_then(|s| s.try_recv())
-                    .map(|h| HumanObservation {
-                        t_capture: t,
-                        wrist: h.wrist,
-                        elbow: None,
-                        action: h.action.unwrap_or(0),
-                    })
-            }
-        };
+        let human = human_feed.poll(t);
 
         let mut external = 0;
         if ros.as_ref().is_some_and(|r| !r.node().master_connected()) {
@@ -587,6 +490,50 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         s.shutdown();
     }
     Ok(())
+}
+
+/// The configured human source. Loading errors name the key (`human.csv: …`).
+fn human_feed(
+    cfg: &RunConfig,
+    lcm_url: &serocs_bridge::lcm::LcmUrl,
+    ros: Option<&serocs_bridge::ros1::bridge_thread::Ros1Bridge>,
+) -> anyhow::Result<HumanFeed> {
+    let h = &cfg.human;
+    let sensor = SensorParams {
+        rate_hz: cfg.rates.human_hz,
+        ..SensorParams::default()
+    };
+    let seed = h.seed ^ 0x5e;
+    Ok(match h.source {
+        HumanSource::Sim => {
+            let motion = human_feed::sim_human(&h.motions, h.seed)
+                .context("human.motions: at least one motion")?;
+            HumanFeed::sensed(Box::new(motion), sensor, seed)
+        }
+        HumanSource::Csv => {
+            let loaded = human_feed::load_recording(
+                &h.csv,
+                h.frame_rate_hz,
+                h.placement,
+                Vector3::from(h.anchor),
+            )
+            .map_err(|e| anyhow::anyhow!("human.csv: {e}"))?;
+            eprintln!("serocs run: human: {}", loaded.description);
+            let motion = human_feed::recorded_loop(loaded.humans)
+                .context("human.csv: no trajectory to replay")?;
+            HumanFeed::sensed(Box::new(motion), sensor, seed)
+        }
+        HumanSource::Ros => {
+            let ros = ros.context(
+                "human.source = \"ros\" needs the ROS node (ros.enabled = true and a node that starts)",
+            )?;
+            HumanFeed::ros(ros.human_receiver())
+        }
+        HumanSource::Lcm => HumanFeed::lcm(
+            serocs_bridge::lcm::HumanInputSubscriber::spawn(lcm_url, 64, 0)
+                .map_err(|e| anyhow::anyhow!("human.source = \"lcm\": {e}"))?,
+        ),
+    })
 }
 
 fn start_ros(

@@ -118,11 +118,28 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     match h.source {
         HumanSource::Ros => k.ros_name("human.topic", &h.topic),
         HumanSource::Lcm => k.non_empty("human.channel", &h.channel, "when human.source = \"lcm\""),
-        HumanSource::Csv => k.non_empty(
-            "human.csv",
-            &h.csv.to_string_lossy(),
-            "when human.source = \"csv\"",
-        ),
+        HumanSource::Csv => {
+            if h.csv.as_os_str().is_empty() {
+                k.fail("human.csv", "must not be empty when human.source = \"csv\"");
+            } else if !h.csv.exists() {
+                k.fail(
+                    "human.csv",
+                    format!(
+                        "no CSV file or human_assembly directory at `{}`",
+                        h.csv.display()
+                    ),
+                );
+            }
+            for (i, a) in h.anchor.iter().enumerate() {
+                if !(a.is_finite() && a.abs() <= 3.0) {
+                    k.fail(
+                        format!("human.anchor[{i}]"),
+                        format!("must be a coordinate in [-3, 3] m, got {a}"),
+                    );
+                }
+            }
+            k.positive("human.frame_rate_hz", h.frame_rate_hz);
+        }
         HumanSource::Sim => {
             if h.motions.is_empty() {
                 k.fail(
@@ -300,6 +317,17 @@ mod tests {
         let mut c = RunConfig::default();
         c.human.source = HumanSource::Csv;
         assert_eq!(keys(&c), ["human.csv"]);
+        c.human.csv = "/nonexistent/walk.csv".into();
+        assert_eq!(
+            issues(&c)[0].to_string(),
+            "human.csv: no CSV file or human_assembly directory at `/nonexistent/walk.csv`"
+        );
+        c.human.csv = std::env::temp_dir();
+        c.human.anchor[1] = f64::NAN;
+        c.human.frame_rate_hz = 0.0;
+        assert_eq!(keys(&c), ["human.anchor[1]", "human.frame_rate_hz"]);
+        c.human.anchor[1] = 0.0;
+        c.human.frame_rate_hz = 20.0;
         c.human.source = HumanSource::Ros;
         c.human.topic = "bad topic".into();
         assert_eq!(keys(&c), ["human.topic"]);

@@ -1,0 +1,477 @@
+//! Where `serocs run` gets the human from: one [`HumanFeed`] whatever the source, polled by the
+//! control loop once per tick with `poll(t)`, never blocking.
+//!
+//! * `sim`: the configured synthetic motions one after another, each a fresh execution by one
+//!   synthetic subject, repeating ([`SimHuman`]), seen through the simulated Kinect-like tracker
+//!   ([`KinectSensor`]: rate, latency, noise).
+//! * `csv`: recorded trajectories (a CSV file in the control crate's format, or a
+//!   human_assembly directory), placed into `base_link` by
+//!   [`Placement`](serocs_control::sim::recorded::Placement) as `serocs experiment --recorded`
+//!   does, played one after another and looping at the end ([`RecordedLoop`]), seen through the
+//!   same simulated tracker as the sim human.
+//! * `ros` / `lcm`: samples received by the ROS node or the LCM subscriber, popped from their
+//!   bounded queues; stamped with the tick time at which the loop took them.
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+use serocs_control::cell::HumanObservation;
+use serocs_control::data::synthetic::{MotionPath, SubjectParams};
+use serocs_control::data::{DataError, Trajectory};
+use serocs_control::sim::HumanMotion;
+use serocs_control::sim::recorded::{Placement, RecordedHuman};
+use serocs_control::sim::sensing::{KinectSensor, Observation, SensorParams};
+
+use crate::lcm::HumanInputSubscriber;
+use crate::queue::DropOldest;
+use crate::ros1::bridge_thread::HumanSample as RosHumanSample;
+
+/// A sequence of motions played one after another, repeating for ever: the whole cycle is the
+/// sum of their durations, and time `t` maps to `t mod cycle`.
+#[derive(Debug, Clone)]
+pub struct MotionLoop<M> {
+    motions: Vec<M>,
+    cycle: f64,
+}
+
+impl<M: HumanMotion> MotionLoop<M> {
+    /// Loops `motions` (at least one; `None` when empty).
+    pub fn new(motions: Vec<M>) -> Option<Self> {
+        if motions.is_empty() {
+            return None;
+        }
+        let cycle = motions
+            .iter()
+            .map(|m| m.duration().max(0.0))
+            .sum::<f64>()
+            .max(1e-3);
+        Some(Self { motions, cycle })
+    }
+
+    /// Length of one pass over every motion, s.
+    pub fn cycle(&self) -> f64 {
+        self.cycle
+    }
+
+    /// The motion playing at `t` and the time inside it.
+    fn locate(&self, t: f64) -> (&M, f64) {
+        let mut local = t.rem_euclid(self.cycle);
+        for m in &self.motions {
+            let d = m.duration().max(0.0);
+            if local <= d {
+                return (m, local);
+            }
+            local -= d;
+        }
+        let last = &self.motions[self.motions.len() - 1];
+        (last, last.duration())
+    }
+}
+
+impl<M: HumanMotion> HumanMotion for MotionLoop<M> {
+    fn wrist(&self, t: f64) -> Vector3<f64> {
+        let (m, local) = self.locate(t);
+        m.wrist(local)
+    }
+    fn elbow(&self, t: f64) -> Option<Vector3<f64>> {
+        let (m, local) = self.locate(t);
+        m.elbow(local)
+    }
+    fn action(&self, t: f64) -> u32 {
+        let (m, local) = self.locate(t);
+        m.action(local)
+    }
+    fn duration(&self) -> f64 {
+        f64::INFINITY
+    }
+}
+
+/// The simulated human of `serocs run`: the configured motions (action labels 0–3), one
+/// synthetic subject, repeating.
+pub type SimHuman = MotionLoop<MotionPath>;
+
+/// The sim human performing `motions` in order; `seed` picks the subject and the executions.
+pub fn sim_human(motions: &[u8], seed: u64) -> Option<SimHuman> {
+    let subject = SubjectParams::sample(101 + seed % 4);
+    MotionLoop::new(
+        motions
+            .iter()
+            .enumerate()
+            .map(|(i, &m)| MotionPath::new(u32::from(m), &subject, 1, seed * 97 + i as u64))
+            .collect(),
+    )
+}
+
+/// How long the wrist takes to move from the end of one recorded trajectory to the start of
+/// the next (a straight line at constant speed), s. Recordings are placed independently, so
+/// one ends where the next does not begin; a person would walk their hand over rather than
+/// jump, and a jump would read as an impossible human velocity to the safety controller.
+pub const RECORDED_TRANSITION_S: f64 = 1.0;
+
+/// One piece of a [`RecordedLoop`]: a recording, or the move between two.
+#[derive(Debug, Clone)]
+pub enum RecordedPiece {
+    /// A recorded trajectory.
+    Recording(RecordedHuman),
+    /// A straight move `from` → `to` over [`RECORDED_TRANSITION_S`], labelled with the action
+    /// of the recording it leads into.
+    Transition {
+        /// Where the previous recording ended.
+        from: Vector3<f64>,
+        /// Where the next one starts.
+        to: Vector3<f64>,
+        /// The next recording's action label.
+        action: u32,
+    },
+}
+
+impl HumanMotion for RecordedPiece {
+    fn wrist(&self, t: f64) -> Vector3<f64> {
+        match self {
+            RecordedPiece::Recording(r) => r.wrist(t),
+            RecordedPiece::Transition { from, to, .. } => {
+                let f = (t / RECORDED_TRANSITION_S).clamp(0.0, 1.0);
+                from + (to - from) * f
+            }
+        }
+    }
+    fn action(&self, t: f64) -> u32 {
+        match self {
+            RecordedPiece::Recording(r) => r.action(t),
+            RecordedPiece::Transition { action, .. } => *action,
+        }
+    }
+    fn duration(&self) -> f64 {
+        match self {
+            RecordedPiece::Recording(r) => r.duration(),
+            RecordedPiece::Transition { .. } => RECORDED_TRANSITION_S,
+        }
+    }
+}
+
+/// Recorded humans played one after another with a [`RECORDED_TRANSITION_S`] move between
+/// consecutive ones (and from the last back to the first), looping at the end.
+pub type RecordedLoop = MotionLoop<RecordedPiece>;
+
+/// Loops `humans` in order (`None` when empty).
+pub fn recorded_loop(humans: Vec<RecordedHuman>) -> Option<RecordedLoop> {
+    let n = humans.len();
+    let mut pieces = Vec::with_capacity(2 * n);
+    for i in 0..n {
+        let next = &humans[(i + 1) % n];
+        let from = humans[i].wrist(humans[i].duration());
+        let to = next.wrist(0.0);
+        let action = next.action(0.0);
+        pieces.push(RecordedPiece::Recording(humans[i].clone()));
+        pieces.push(RecordedPiece::Transition { from, to, action });
+    }
+    MotionLoop::new(pieces)
+}
+
+/// How recordings are placed into `base_link` (`human.placement`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlacementKind {
+    /// A human_assembly directory is in the camera's optical frame
+    /// ([`Placement::camera_facing_robot`]); a CSV file keeps its axes
+    /// ([`Placement::identity_rotation`]). What `serocs experiment --recorded` does.
+    Auto,
+    /// [`Placement::camera_facing_robot`] whatever the file.
+    CameraFacingRobot,
+    /// [`Placement::identity_rotation`] whatever the file.
+    Identity,
+}
+
+/// Recorded humans loaded from disk, with a one-line description for reports.
+#[derive(Debug, Clone)]
+pub struct LoadedRecording {
+    /// The trajectories with two or more samples, placed into `base_link`.
+    pub humans: Vec<RecordedHuman>,
+    /// What was loaded and how it was placed, for the report.
+    pub description: String,
+}
+
+/// Why recorded humans could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// The file or directory did not load.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// It loaded but holds no usable trajectory.
+    #[error("{0}: no trajectory with two or more samples")]
+    Empty(String),
+}
+
+/// Loads recorded humans: a directory is a human_assembly set (at `frame_rate_hz`, which the
+/// set does not document), a file a CSV trajectory set. The mean wrist of each trajectory is
+/// put on `anchor` (see [`Placement`]).
+pub fn load_recording(
+    path: &Path,
+    frame_rate_hz: f64,
+    placement: PlacementKind,
+    anchor: Vector3<f64>,
+) -> Result<LoadedRecording, RecordingError> {
+    let dir = path.is_dir();
+    let (trajectories, what): (Vec<Trajectory>, String) = if dir {
+        let set = serocs_control::data::human_assembly::load(path, frame_rate_hz)?;
+        (
+            set.trajectories,
+            format!(
+                "human_assembly at {frame_rate_hz} Hz (assumed: undocumented upstream), {} missed frames dropped",
+                set.missing_frames
+            ),
+        )
+    } else {
+        (serocs_control::data::csv::load(path)?, "CSV".to_string())
+    };
+    let (mut p, how) = match (placement, dir) {
+        (PlacementKind::CameraFacingRobot, _) | (PlacementKind::Auto, true) => (
+            Placement::camera_facing_robot(),
+            "camera-facing-robot placement",
+        ),
+        (PlacementKind::Identity, _) | (PlacementKind::Auto, false) => {
+            (Placement::identity_rotation(), "axes kept")
+        }
+    };
+    p.anchor = anchor;
+    let humans: Vec<RecordedHuman> = trajectories
+        .iter()
+        .filter_map(|t| RecordedHuman::new(t, &p))
+        .collect();
+    if humans.is_empty() {
+        return Err(RecordingError::Empty(path.display().to_string()));
+    }
+    let description = format!(
+        "{} recorded trajectories from `{}` ({what}; {how}; mean wrist placed at ({:.3}, {:.3}, {:.3}), docs in control/src/sim/recorded.rs)",
+        humans.len(),
+        path.display(),
+        anchor.x,
+        anchor.y,
+        anchor.z
+    );
+    Ok(LoadedRecording {
+        humans,
+        description,
+    })
+}
+
+enum Source {
+    Sensed {
+        motion: Box<dyn HumanMotion + Send>,
+        // Boxed: the tracker's RNG state is large, the other variants are handles.
+        sensor: Box<KinectSensor>,
+    },
+    Ros(DropOldest<RosHumanSample>),
+    Lcm(HumanInputSubscriber),
+}
+
+/// The human observation source of `serocs run` (see the module docs).
+pub struct HumanFeed {
+    source: Source,
+    observations: u64,
+}
+
+impl std::fmt::Debug for HumanFeed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = match &self.source {
+            Source::Sensed { .. } => "sensed",
+            Source::Ros(_) => "ros",
+            Source::Lcm(_) => "lcm",
+        };
+        write!(f, "HumanFeed({kind}, {} observations)", self.observations)
+    }
+}
+
+fn from_observation(o: Observation) -> HumanObservation {
+    HumanObservation {
+        t_capture: o.t_capture,
+        wrist: o.wrist,
+        elbow: o.elbow,
+        action: o.action,
+    }
+}
+
+impl HumanFeed {
+    /// A ground-truth motion (the sim human, a recorded loop) seen through the simulated
+    /// tracker with `sensor` parameters and noise `seed`.
+    pub fn sensed(motion: Box<dyn HumanMotion + Send>, sensor: SensorParams, seed: u64) -> Self {
+        Self::with(Source::Sensed {
+            motion,
+            sensor: Box::new(KinectSensor::new(sensor, seed)),
+        })
+    }
+
+    /// Samples the ROS node received (its bounded queue).
+    pub fn ros(queue: DropOldest<RosHumanSample>) -> Self {
+        Self::with(Source::Ros(queue))
+    }
+
+    /// Samples the LCM subscriber received.
+    pub fn lcm(subscriber: HumanInputSubscriber) -> Self {
+        Self::with(Source::Lcm(subscriber))
+    }
+
+    fn with(source: Source) -> Self {
+        Self {
+            source,
+            observations: 0,
+        }
+    }
+
+    /// The observation that became available by cell time `t`, if any. Never blocks.
+    /// Received samples (ros, lcm) are stamped `t`; an unknown action label becomes 0.
+    pub fn poll(&mut self, t: f64) -> Option<HumanObservation> {
+        let o = match &mut self.source {
+            Source::Sensed { motion, sensor } => {
+                sensor.poll(t, motion.as_ref()).map(from_observation)
+            }
+            Source::Ros(q) => q.try_pop().map(|h| HumanObservation {
+                t_capture: t,
+                wrist: h.wrist,
+                elbow: None,
+                action: h.action.unwrap_or(0),
+            }),
+            Source::Lcm(s) => s.try_recv().map(|h| {
+                from_observation(Observation {
+                    t_capture: t,
+                    ..h.to_observation(0)
+                })
+            }),
+        };
+        self.observations += u64::from(o.is_some());
+        o
+    }
+
+    /// Observations handed out so far.
+    pub fn observations(&self) -> u64 {
+        self.observations
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serocs_control::data::Sample;
+
+    fn trajectory(motion: u32, points: &[(f64, [f64; 3])]) -> Trajectory {
+        Trajectory {
+            samples: points
+                .iter()
+                .map(|&(t, p)| Sample {
+                    t,
+                    wrist: Vector3::from(p),
+                    action: motion,
+                })
+                .collect(),
+            subject: "s".into(),
+            trial: motion,
+            motion,
+            source: "test".into(),
+        }
+    }
+
+    fn exact_sensor() -> SensorParams {
+        SensorParams {
+            rate_hz: 20.0,
+            noise_std: 0.0,
+            latency: 0.0,
+            dropout: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_csv_file_replays_through_the_tracker_and_loops() {
+        // Two trials, 1 s each, in a CSV file written in the control crate's format.
+        let a = trajectory(1, &[(0.0, [0.0, 0.0, 0.0]), (1.0, [0.2, 0.0, 0.0])]);
+        let b = trajectory(3, &[(5.0, [0.0, 0.0, 0.0]), (6.0, [0.0, 0.4, 0.0])]);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("two.csv");
+        serocs_control::data::csv::save(&path, &[a, b]).unwrap();
+        let anchor = Vector3::new(0.8, -0.1, 0.3);
+        let loaded = load_recording(&path, 20.0, PlacementKind::Auto, anchor).unwrap();
+        assert_eq!(loaded.humans.len(), 2);
+        assert!(
+            loaded.description.contains("axes kept"),
+            "{}",
+            loaded.description
+        );
+        let motion = recorded_loop(loaded.humans).unwrap();
+        // 1 s + 1 s transition + 1 s + 1 s transition.
+        assert!((motion.cycle() - 4.0).abs() < 1e-12);
+        let mut feed = HumanFeed::sensed(Box::new(motion), exact_sensor(), 7);
+        let mut seen = Vec::new();
+        let mut t = 0.0;
+        while t < 8.0 + 1e-9 {
+            if let Some(o) = feed.poll(t) {
+                seen.push(o);
+            }
+            t += 0.008; // 125 Hz ticks
+        }
+        // One observation per 50 ms frame, captured on the frame grid.
+        assert_eq!(seen.len() as u64, feed.observations());
+        assert!((seen.len() as i64 - 161).abs() <= 1, "{}", seen.len());
+        let at = |tc: f64| {
+            seen.iter()
+                .find(|o| (o.t_capture - tc).abs() < 1e-9)
+                .unwrap_or_else(|| panic!("no frame at {tc}"))
+        };
+        // Trial a: mean (0.1, 0, 0) on the anchor, moving along +x.
+        assert!((at(0.0).wrist - (anchor + Vector3::new(-0.1, 0.0, 0.0))).norm() < 1e-9);
+        assert!((at(0.5).wrist - anchor).norm() < 1e-9);
+        assert_eq!(at(0.5).action, 1);
+        // Transition a → b: halfway between a's end and b's start, labelled with b's action.
+        let a_end = anchor + Vector3::new(0.1, 0.0, 0.0);
+        let b_start = anchor + Vector3::new(0.0, -0.2, 0.0);
+        assert!((at(1.5).wrist - (a_end + b_start) / 2.0).norm() < 1e-9);
+        assert_eq!(at(1.5).action, 3);
+        // Trial b, then the loop starts again at trial a.
+        assert!((at(2.5).wrist - anchor).norm() < 1e-9);
+        assert_eq!(at(2.5).action, 3);
+        assert!((at(4.0).wrist - at(0.0).wrist).norm() < 1e-9);
+        assert!((at(6.5).wrist - at(2.5).wrist).norm() < 1e-9);
+        // Never a jump larger than the fastest recorded step (0.4 m/s · 50 ms, plus margin).
+        for w in seen.windows(2) {
+            assert!((w[1].wrist - w[0].wrist).norm() < 0.021, "{w:?}");
+        }
+    }
+
+    #[test]
+    fn placement_is_chosen_by_the_key() {
+        let a = trajectory(0, &[(0.0, [0.0, 0.0, 1.0]), (1.0, [0.2, 0.0, 1.0])]);
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("one.csv");
+        serocs_control::data::csv::save(&path, &[a]).unwrap();
+        let anchor = Vector3::new(0.9, 0.0, 0.2);
+        let cam = load_recording(&path, 20.0, PlacementKind::CameraFacingRobot, anchor).unwrap();
+        let h = &cam.humans[0];
+        // Camera +x (right in the image) is base −y.
+        let d = h.wrist(1.0) - h.wrist(0.0);
+        assert!((d - Vector3::new(0.0, -0.2, 0.0)).norm() < 1e-12);
+        let empty = dir.path().join("empty.csv");
+        std::fs::write(&empty, "t,x,y,z,action,trial,subject\n0,1,2,3,0,1,s\n").unwrap();
+        assert!(matches!(
+            load_recording(&empty, 20.0, PlacementKind::Auto, anchor),
+            Err(RecordingError::Empty(_))
+        ));
+        assert!(matches!(
+            load_recording(
+                &dir.path().join("none.csv"),
+                20.0,
+                PlacementKind::Auto,
+                anchor
+            ),
+            Err(RecordingError::Data(DataError::Io { .. }))
+        ));
+    }
+
+    #[test]
+    fn the_sim_human_cycles_through_its_motions() {
+        let h = sim_human(&[0, 2], 0).unwrap();
+        assert_eq!(h.action(0.1), 0);
+        assert!(sim_human(&[], 0).is_none());
+        let d0 = h.motions[0].duration();
+        assert_eq!(h.action(d0 + 0.1), 2);
+        assert_eq!(h.action(h.cycle() + 0.1), 0);
+        assert!((h.wrist(h.cycle() + 0.3) - h.wrist(0.3)).norm() < 1e-9);
+    }
+}
