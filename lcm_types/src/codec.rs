@@ -64,6 +64,21 @@ pub enum DecodeError {
         /// Bytes left.
         have: usize,
     },
+    /// A ROS 1 array's element count disagrees with the LCM length members it was flattened
+    /// from (see [`crate::ros1`]).
+    #[error(
+        "array {field} at byte {offset} holds {count} elements, its length members say {expected}"
+    )]
+    CountMismatch {
+        /// The array.
+        field: &'static str,
+        /// Where its count is.
+        offset: usize,
+        /// The count on the wire.
+        count: u64,
+        /// The product of its dimensions.
+        expected: u64,
+    },
     /// A string is not NUL-terminated, has length 0, or is not UTF-8.
     #[error("string {field} at byte {offset} is malformed: {why}")]
     BadString {
@@ -111,8 +126,8 @@ pub enum EncodeError {
         /// The string member.
         field: &'static str,
     },
-    /// A string longer than an int32 length can describe.
-    #[error("string {field} is too long ({len} bytes)")]
+    /// A string (or, in the ROS 1 form, an array) longer than its length field can describe.
+    #[error("string or array {field} is too long ({len} bytes or elements)")]
     StringTooLong {
         /// The string member.
         field: &'static str,

@@ -17,9 +17,11 @@ extern crate self as serocs_lcm_types;
 
 pub mod codec;
 pub mod message;
+pub mod ros1;
 
 pub use codec::{DecodeError, EncodeError, Reader, Writer};
 pub use message::{LcmType, fingerprint_of};
+pub use ros1::{Ros1Message, Ros1Reader, Ros1Writer};
 
 include!(concat!(env!("OUT_DIR"), "/serocs_types.rs"));
 

@@ -34,7 +34,7 @@ const KEYWORDS: &[&str] = &[
     "typeof", "unsized", "virtual", "yield", "try", "gen",
 ];
 
-fn field_ident(name: &str) -> String {
+pub(crate) fn field_ident(name: &str) -> String {
     if KEYWORDS.contains(&name) {
         format!("r#{name}")
     } else {
@@ -84,15 +84,15 @@ fn prim_method(p: Primitive) -> &'static str {
     }
 }
 
-struct Ctx<'a> {
-    rt: &'a str,
-    package: &'a str,
-    by_name: HashMap<String, &'a Struct>,
+pub(crate) struct Ctx<'a> {
+    pub(crate) rt: &'a str,
+    pub(crate) package: &'a str,
+    pub(crate) by_name: HashMap<String, &'a Struct>,
 }
 
 impl Ctx<'_> {
     /// The Rust path of a struct type as seen from inside `self.package`'s module.
-    fn struct_path(&self, full: &str) -> String {
+    pub(crate) fn struct_path(&self, full: &str) -> String {
         let s = self.by_name[full];
         let name = rust_type_name(&s.name);
         if s.package == self.package {
@@ -118,7 +118,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn rust_type(&self, ty: &TypeRef, dims: &[Dim]) -> String {
+    pub(crate) fn rust_type(&self, ty: &TypeRef, dims: &[Dim]) -> String {
         let mut t = self.base_type(ty);
         for d in dims.iter().rev() {
             t = match d {
@@ -129,7 +129,7 @@ impl Ctx<'_> {
         t
     }
 
-    fn default_expr(&self, ty: &TypeRef, dims: &[Dim]) -> String {
+    pub(crate) fn default_expr(&self, ty: &TypeRef, dims: &[Dim]) -> String {
         match dims.first() {
             None => match ty {
                 TypeRef::Primitive(p) => prim_default(*p).into(),
@@ -187,8 +187,10 @@ fn push_doc(out: &mut String, indent: &str, doc: &[String], fallback: &str) {
     }
 }
 
-/// Emits all structs, one module per package. `runtime_path` names the runtime crate.
+/// Emits all structs, one module per package. `runtime_path` names the runtime crate. Every
+/// struct with a ROS 1 form (see [`crate::ros1`]) also gets its `Ros1Message` impl.
 pub fn emit_rust(structs: &[Struct], prints: &Fingerprints, runtime_path: &str) -> String {
+    let ros1 = crate::ros1::schemas(structs);
     let by_name: HashMap<String, &Struct> = structs.iter().map(|s| (s.full_name(), s)).collect();
     let mut packages: BTreeMap<&str, Vec<&Struct>> = BTreeMap::new();
     for s in structs {
@@ -204,6 +206,9 @@ pub fn emit_rust(structs: &[Struct], prints: &Fingerprints, runtime_path: &str) 
         let mut body = String::new();
         for s in list {
             emit_struct(&mut body, &ctx, s, prints);
+            if let Some(schema) = ros1.get(&s.full_name()) {
+                crate::ros1::emit_impl(&mut body, &ctx, s, schema);
+            }
         }
         let segs: Vec<&str> = package.split('.').filter(|x| !x.is_empty()).collect();
         let mut text = body;

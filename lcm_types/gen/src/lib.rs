@@ -9,16 +9,20 @@
 //! nested structs wrongly (see `/docs/lcm.md`), so real peers would reject their messages.
 //!
 //! Pipeline: [`parse::parse_file`] → [`ast::Struct`]s → [`hash::Fingerprints`] → [`emit::emit_rust`].
+//! [`ros1`] adds each type's ROS 1 form (definition, md5sum, serialisation) so the telemetry
+//! can be recorded into MCAP on the `ros1` profile.
 
 pub mod ast;
 pub mod emit;
 pub mod hash;
 pub mod parse;
+pub mod ros1;
 
 pub use ast::{Dim, Member, Primitive, Struct, TypeRef};
 pub use emit::emit_rust;
 pub use hash::{Fingerprints, base_hash};
 pub use parse::{ParseError, parse_file};
+pub use ros1::{Ros1Schema, ros1_type_name};
 
 /// Parses every `.lcm` source and emits one Rust module text for all their types.
 ///
