@@ -1,6 +1,9 @@
 //! Recording a `serocs run` session to MCAP: the ROS topics serocs publishes, mapped from the
 //! cell's telemetry by the same functions the ROS 1 node uses (`ros1::telemetry`), so the file
-//! holds exactly what rviz and rostopic see, whether or not a ROS master is up.
+//! holds exactly what rviz and rostopic see, whether or not a ROS master is up; and the LCM
+//! telemetry, mapped by the LCM publisher's own function (`lcm::telemetry`) and recorded in
+//! its ROS 1 form on `/lcm/<channel>` topics (`lcm::mcap`), so `serocs replay` can publish it
+//! on LCM again.
 //!
 //! The control thread offers each tick's [`TelemetryFrame`] to a bounded drop-oldest queue;
 //! this module's thread maps and serialises it and hands the messages to the MCAP
@@ -13,7 +16,12 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serocs_control::robot::RobotModel;
 use serocs_ros1_msgs::{RosMessage, Time, tf2_msgs};
 
+use serocs_control::telemetry::Telemetry;
+
 use crate::config::RunConfig;
+use crate::lcm::PublisherStatsHandle;
+use crate::lcm::mcap::TelemetryTopics;
+use crate::lcm::telemetry::TelemetryMessages;
 use crate::queue::{DropOldest, QueueStats};
 use crate::record::{RecordError, RecordItem, RecordReport, Recorder, TopicInfo};
 use crate::ros1::bridge_thread::TelemetryFrame;
@@ -101,8 +109,13 @@ fn tf_message(stamp: Time, frames: &[FrameTransform]) -> tf2_msgs::TFMessage {
 
 impl SessionRecorder {
     /// Opens `cfg.record.path` and starts recording; the fixed frames of `model` are written
-    /// once on the latched `/tf_static`.
-    pub fn start(cfg: &RunConfig, model: &RobotModel) -> Result<Self, RecordError> {
+    /// once on the latched `/tf_static`. `lcm` reads the LCM publisher's counters, which
+    /// `timing_t` carries (zero without one).
+    pub fn start(
+        cfg: &RunConfig,
+        model: &RobotModel,
+        lcm: Option<PublisherStatsHandle<Telemetry>>,
+    ) -> Result<Self, RecordError> {
         let recorder = Recorder::start(&cfg.record.path, &cfg.record.recorder_options())?;
         let tcfg = TelemetryConfig {
             joint_names: model.joint_names().to_vec(),
@@ -132,6 +145,8 @@ impl SessionRecorder {
                 false,
             ),
         };
+        let lcm_topics = TelemetryTopics::new(NODE);
+        let joint_names = model.joint_names().to_vec();
         let link_names = robot_frames::link_frames(model);
         let fixed = robot_frames::fixed_frames(model);
         let ns = now_ns();
@@ -186,6 +201,12 @@ impl SessionRecorder {
                         ns,
                         &map::diagnostics(stamp, &tcfg, t, true),
                     ));
+                    let stats = lcm.as_ref().map(|h| h.get()).unwrap_or_default();
+                    let messages = TelemetryMessages::from_telemetry(t, &joint_names, &stats);
+                    match lcm_topics.items(&messages, ns) {
+                        Ok(items) => items.into_iter().for_each(|i| recorder.push(i)),
+                        Err(e) => tracing::warn!("LCM telemetry not recorded: {e}"),
+                    }
                 }
                 recorder.finish()
             })

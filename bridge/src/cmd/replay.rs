@@ -1,15 +1,20 @@
-//! `serocs replay FILE.mcap`: republishes a recording to ROS 1 at recorded speed (or faster),
-//! on the same topics, types and latching as recorded, so rviz, tf tools and rosbag see the
-//! session again.
+//! `serocs replay FILE.mcap`: republishes a recording to ROS 1 and LCM at recorded speed (or
+//! faster), on the same topics, types and latching as recorded, so rviz, tf tools, rosbag,
+//! lcm-spy and lcm-logger see the session again.
 //!
-//! Each channel's schema name picks the message type; the bytes are decoded by the generated
-//! type (which also checks them) and published through a typed publisher. A channel of a type
-//! serocs does not know is skipped and counted.
+//! ROS: each channel's schema name picks the message type; the bytes are decoded by the
+//! generated type (which also checks them) and published through a typed publisher.
+//! LCM: a channel with `lcm_channel` / `lcm_type` metadata (the `/lcm/…` topics, see
+//! `serocs_bridge::lcm::mcap`) is decoded from its ROS 1 form into the LCM type, encoded as LCM
+//! and published on the original LCM channel. A channel of a type serocs does not know is
+//! skipped and counted.
 
 use std::collections::HashMap;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
+use serocs_bridge::lcm::mcap::{LCM_CHANNEL_KEY, LCM_TYPE_KEY, lcm_from_ros1};
+use serocs_bridge::lcm::{LcmSender, LcmUrl};
 use serocs_bridge::record::{ReplayMessage, ReplayOptions, SystemClock, replay};
 use serocs_bridge::ros1::msgs::{
     RosMessage, diagnostic_msgs, geometry_msgs, sensor_msgs, std_msgs, tf2_msgs, visualization_msgs,
@@ -31,6 +36,16 @@ pub(crate) struct Args {
     /// ROS node name.
     #[arg(long, default_value = "serocs_replay")]
     name: String,
+    /// LCM URL to publish the LCM telemetry on (default: `LCM_DEFAULT_URL`, else
+    /// `udpm://239.255.76.67:7667?ttl=0`).
+    #[arg(long)]
+    lcm_url: Option<String>,
+    /// Do not publish on LCM (the `/lcm/…` channels are skipped).
+    #[arg(long)]
+    no_lcm: bool,
+    /// Do not start a ROS node (only the LCM channels are replayed).
+    #[arg(long)]
+    no_ros: bool,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
     #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
     ros_args: Vec<String>,
@@ -82,14 +97,71 @@ fn make_sink(node: &Node, m: &ReplayMessage<'_>) -> Result<Option<Sink>, String>
 #[error("{0}")]
 struct SinkError(String);
 
+/// Where one recorded channel goes.
+enum Route {
+    /// A typed ROS publisher.
+    Ros(Sink),
+    /// LCM channel and type of a recorded LCM channel.
+    Lcm { channel: String, lcm_type: String },
+    /// Not replayed (unknown type, or its transport is off); counted.
+    Skip,
+}
+
+fn route(node: Option<&Node>, lcm_on: bool, m: &ReplayMessage<'_>) -> Result<Route, SinkError> {
+    if let (Some(channel), Some(lcm_type)) = (
+        m.metadata.get(LCM_CHANNEL_KEY),
+        m.metadata.get(LCM_TYPE_KEY),
+    ) {
+        return Ok(if lcm_on {
+            Route::Lcm {
+                channel: channel.clone(),
+                lcm_type: lcm_type.clone(),
+            }
+        } else {
+            Route::Skip
+        });
+    }
+    let Some(node) = node else {
+        return Ok(Route::Skip);
+    };
+    Ok(match make_sink(node, m).map_err(SinkError)? {
+        Some(s) => Route::Ros(s),
+        None => {
+            tracing::warn!(
+                "{}: type {} is not known to serocs; skipped",
+                m.topic,
+                m.schema_name
+            );
+            Route::Skip
+        }
+    })
+}
+
 pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let shutdown = Shutdown::new();
     let _signals = shutdown.install_signal_handlers()?;
-    let ros_args: Vec<String> = std::env::args().filter(|a| a.contains(":=")).collect();
-    let node = Node::start(NodeOptions::from_env(&args.name, &ros_args))
-        .context("starting the ROS 1 node")?;
-    let mut sinks: HashMap<String, Option<Sink>> = HashMap::new();
-    let mut unknown = 0u64;
+    let node = if args.no_ros {
+        None
+    } else {
+        let ros_args: Vec<String> = std::env::args().filter(|a| a.contains(":=")).collect();
+        Some(
+            Node::start(NodeOptions::from_env(&args.name, &ros_args))
+                .context("starting the ROS 1 node")?,
+        )
+    };
+    let mut lcm = if args.no_lcm {
+        None
+    } else {
+        let url = match &args.lcm_url {
+            Some(u) => LcmUrl::parse(u),
+            None => LcmUrl::from_env(),
+        }
+        .map_err(|e| anyhow::anyhow!("--lcm-url: {e}"))?;
+        Some(LcmSender::new(&url).context("opening the LCM socket")?)
+    };
+    let lcm_on = lcm.is_some();
+    let mut routes: HashMap<String, Route> = HashMap::new();
+    let (mut skipped, mut lcm_sent) = (0u64, 0u64);
     let options = ReplayOptions {
         speed: args.speed,
         topics: args.topics.clone(),
@@ -97,31 +169,36 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut clock = SystemClock::new(Some(shutdown.clone()));
     let report = replay(&args.file, &options, &mut clock, |m| {
-        if !sinks.contains_key(m.topic) {
-            let s = make_sink(&node, m).map_err(SinkError)?;
-            if s.is_none() {
-                tracing::warn!(
-                    "{}: type {} is not known to serocs; skipped",
-                    m.topic,
-                    m.schema_name
-                );
-            }
-            sinks.insert(m.topic.to_string(), s);
+        if !routes.contains_key(m.topic) {
+            let r = route(node.as_ref(), lcm_on, m)?;
+            routes.insert(m.topic.to_string(), r);
         }
-        match sinks.get(m.topic).and_then(|s| s.as_ref()) {
-            Some(sink) => sink(m.data).map_err(SinkError),
-            None => {
-                unknown += 1;
+        match routes.get(m.topic) {
+            Some(Route::Ros(sink)) => sink(m.data).map_err(SinkError),
+            Some(Route::Lcm { channel, lcm_type }) => {
+                let bytes = lcm_from_ros1(lcm_type, m.data)
+                    .map_err(|e| SinkError(format!("{}: {e}", m.topic)))?;
+                if let Some(sender) = lcm.as_mut() {
+                    sender
+                        .publish(channel, &bytes)
+                        .map_err(|e| SinkError(format!("publishing {channel} on LCM: {e}")))?;
+                    lcm_sent += 1;
+                }
+                Ok(())
+            }
+            Some(Route::Skip) | None => {
+                skipped += 1;
                 Ok(())
             }
         }
     })
     .with_context(|| format!("replaying {}", args.file.display()))?;
     println!(
-        "replayed {} messages from {} ({} skipped{}{})",
+        "replayed {} messages from {} ({} on LCM, {} skipped{}{})",
         report.messages,
         args.file.display(),
-        report.skipped + unknown,
+        lcm_sent,
+        report.skipped + skipped,
         if report.stopped {
             ", stopped early"
         } else {
@@ -132,6 +209,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             .map(|t| format!(", file truncated: {t}"))
             .unwrap_or_default()
     );
-    node.shutdown();
+    if let Some(node) = node {
+        node.shutdown();
+    }
     Ok(())
 }

@@ -215,8 +215,12 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     };
     let recorder = if cfg.record.enabled {
         Some(
-            serocs_bridge::record_session::SessionRecorder::start(&cfg, &model)
-                .with_context(|| format!("record.path: {}", cfg.record.path.display()))?,
+            serocs_bridge::record_session::SessionRecorder::start(
+                &cfg,
+                &model,
+                lcm.as_ref().map(|l| l.stats_handle()),
+            )
+            .with_context(|| format!("record.path: {}", cfg.record.path.display()))?,
         )
     } else {
         None

@@ -11,10 +11,12 @@
 //! - [`publisher`]: a thread fed by a drop-oldest queue, so publishing never blocks the loop.
 //! - [`subscriber`]: the human input thread.
 //! - [`telemetry`]: the mapping between the cell's telemetry record and the messages.
+//! - [`mcap`]: the telemetry in an MCAP recording (ROS 1 form) and back to LCM on replay.
 //!
 //! See `docs/lcm.md` for watching serocs in lcm-spy and recording it with lcm-logger.
 
 pub mod eventlog;
+pub mod mcap;
 pub mod packet;
 pub mod publisher;
 pub mod reassembly;
@@ -24,7 +26,7 @@ pub mod transport;
 pub mod url;
 
 pub use eventlog::{Event, EventLogReader, EventLogWriter};
-pub use publisher::{Batch, LcmPublisher, PublisherConfig, PublisherStats};
+pub use publisher::{Batch, LcmPublisher, PublisherConfig, PublisherStats, PublisherStatsHandle};
 pub use subscriber::{HumanInputSubscriber, SubscriberStats};
 pub use telemetry::{HumanSample, TelemetryMessages, channel};
 pub use transport::{Lcm, LcmReceiver, LcmSender, Message, PublishError, ReceiveStats};

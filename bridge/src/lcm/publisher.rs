@@ -95,6 +95,34 @@ struct Counters {
     errors: AtomicU64,
 }
 
+/// Reads a publisher's counters from another thread ([`LcmPublisher::stats_handle`]).
+pub struct PublisherStatsHandle<T> {
+    queue: DropOldest<T>,
+    counters: Arc<Counters>,
+}
+
+impl<T> Clone for PublisherStatsHandle<T> {
+    fn clone(&self) -> Self {
+        Self {
+            queue: self.queue.clone(),
+            counters: Arc::clone(&self.counters),
+        }
+    }
+}
+
+impl<T> std::fmt::Debug for PublisherStatsHandle<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "PublisherStatsHandle({:?})", self.get())
+    }
+}
+
+impl<T> PublisherStatsHandle<T> {
+    /// The counters now.
+    pub fn get(&self) -> PublisherStats {
+        snapshot(&self.queue, &self.counters)
+    }
+}
+
 /// A running publisher thread for records of type `T`.
 pub struct LcmPublisher<T: Send + 'static> {
     queue: DropOldest<T>,
@@ -184,6 +212,15 @@ impl<T: Send + 'static> LcmPublisher<T> {
     /// The counters.
     pub fn stats(&self) -> PublisherStats {
         snapshot(&self.queue, &self.counters)
+    }
+
+    /// A handle another thread can read the counters through (the session recorder records
+    /// them in `timing_t` as the publisher does).
+    pub fn stats_handle(&self) -> PublisherStatsHandle<T> {
+        PublisherStatsHandle {
+            queue: self.queue.clone(),
+            counters: Arc::clone(&self.counters),
+        }
     }
 
     /// Stops taking records, sends what is queued, flushes the log and joins the thread.

@@ -42,6 +42,8 @@ pub struct ReplayMessage<'a> {
     pub callerid: Option<&'a str>,
     /// Whether the channel was latched (`latching` metadata `"true"`).
     pub latching: bool,
+    /// All the channel's metadata (including the keys above).
+    pub metadata: &'a std::collections::BTreeMap<String, String>,
     /// The serialised message.
     pub data: &'a [u8],
     /// Recorded log time, ns since the epoch.
@@ -322,6 +324,7 @@ where
             md5sum: meta(MD5SUM_KEY),
             callerid: meta("callerid"),
             latching: meta("latching") == Some("true"),
+            metadata: &channel.metadata,
             data: &message.data,
             log_time_ns: message.log_time,
             publish_time_ns: message.publish_time,

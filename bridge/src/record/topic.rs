@@ -1,5 +1,6 @@
 //! What the recorder is fed: a topic's identity (made once) and serialised messages.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 
 /// Everything the file needs to know about one topic, built once by its publisher and shared by
@@ -20,6 +21,10 @@ pub struct TopicInfo {
     pub callerid: String,
     /// Whether the topic is latched (`latching` channel metadata of the ros1 profile).
     pub latching: bool,
+    /// Further channel metadata (e.g. `lcm_channel` and `lcm_type` on the channels that hold
+    /// LCM telemetry, see [`crate::record_session`]). Keys must not be `callerid`, `latching` or
+    /// `md5sum`, which the fields above set.
+    pub metadata: BTreeMap<String, String>,
 }
 
 impl TopicInfo {
@@ -37,6 +42,7 @@ impl TopicInfo {
             definition: definition.into(),
             callerid: String::new(),
             latching: false,
+            metadata: BTreeMap::new(),
         }
     }
 
@@ -69,6 +75,15 @@ impl TopicInfo {
             return Err(format!(
                 "md5sum `{}`: must be 32 lowercase hex digits",
                 self.md5sum
+            ));
+        }
+        if let Some(k) = self
+            .metadata
+            .keys()
+            .find(|k| ["callerid", "latching", "md5sum"].contains(&k.as_str()))
+        {
+            return Err(format!(
+                "metadata `{k}`: set by the field of the same name, not in metadata"
             ));
         }
         if self.definition.is_empty() {

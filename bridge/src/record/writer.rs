@@ -230,11 +230,12 @@ impl<W: Write + Seek> McapRecorder<W> {
         let schema_id =
             self.writer
                 .add_schema(&info.type_name, SCHEMA_ENCODING, info.definition.as_bytes())?;
-        let metadata = BTreeMap::from([
+        let mut metadata = BTreeMap::from([
             ("callerid".to_string(), info.callerid.clone()),
             ("latching".to_string(), info.latching.to_string()),
             (MD5SUM_KEY.to_string(), info.md5sum.clone()),
         ]);
+        metadata.extend(info.metadata.iter().map(|(k, v)| (k.clone(), v.clone())));
         let id = self
             .writer
             .add_channel(schema_id, &info.topic, MESSAGE_ENCODING, &metadata)?;
