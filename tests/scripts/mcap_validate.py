@@ -9,6 +9,8 @@ document on stdout:
    "messages": [{"topic", "schema", "log_time", "publish_time", "sequence", "decoded"}],
    "error": null | "<why reading stopped>"}
 
+Non-finite floats (JSON has none) are given as the strings "inf", "-inf" and "nan".
+
 Modes:
   (default)     a finished file: CRCs of every chunk and section are checked, the summary and
                 footer must be present, and every message must decode. Any failure exits 1.
@@ -17,6 +19,7 @@ Modes:
                 reported in "error" (exit 0).
 """
 import json
+import math
 import sys
 
 from mcap.reader import make_reader
@@ -31,6 +34,8 @@ def plain(value):
         return {slot: plain(getattr(value, slot)) for slot in value.__slots__}
     if hasattr(value, "secs") and hasattr(value, "nsecs"):
         return {"secs": value.secs, "nsecs": value.nsecs}
+    if isinstance(value, float) and not math.isfinite(value):
+        return repr(value)  # "inf", "-inf", "nan": JSON has no such numbers
     if isinstance(value, (bytes, bytearray)):
         return list(value)
     if isinstance(value, (list, tuple)):

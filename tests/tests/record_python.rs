@@ -129,3 +129,86 @@ fn python_reader_decodes_every_channel() {
         .collect();
     assert_eq!(texts, want);
 }
+
+/// The LCM telemetry channels `serocs run` records (the LCM types in their generated ROS 1
+/// form): the independent reader builds its decoders from our `ros1msg` schemas, and every
+/// decoded field equals the LCM message it was recorded from.
+#[test]
+fn python_reader_decodes_the_lcm_telemetry_channels() {
+    let Some(python) = validator_python() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("lcm.mcap");
+    let records = record_lcm_telemetry(&path, 12, T0);
+    let r = python_read(&python, &path, false);
+    assert_eq!(r["profile"], "ros1");
+    assert_eq!(r["statistics"]["channel_count"], json!(10));
+    let channels = r["channels"].as_array().unwrap();
+    let plan_ch = channels
+        .iter()
+        .find(|c| c["topic"] == "/lcm/SEROCS_PLAN")
+        .unwrap();
+    assert_eq!(plan_ch["message_encoding"], "ros1");
+    assert_eq!(plan_ch["metadata"]["lcm_channel"], "SEROCS_PLAN");
+    assert_eq!(plan_ch["metadata"]["lcm_type"], "serocs.plan_t");
+    let msgs = r["messages"].as_array().unwrap();
+    assert_eq!(msgs.len(), 120);
+    let of = |topic: &'static str| msgs.iter().filter(move |m| m["topic"] == topic);
+    for (m, want) in of("/lcm/SEROCS_PLAN").zip(&records) {
+        assert_eq!(m["schema"], "serocs/plan_t");
+        let d = &m["decoded"];
+        let p = &want.plan;
+        assert_eq!(d["utime"], json!(p.utime));
+        assert_eq!(d["n_points"], json!(p.n_points));
+        assert_eq!(d["n_joints"], json!(p.n_joints));
+        let flat: Vec<f64> = p.q.iter().flatten().copied().collect();
+        assert_eq!(d["q"], json!(flat));
+        let flange: Vec<_> = p
+            .flange
+            .iter()
+            .map(|v| json!({"x": v.x, "y": v.y, "z": v.z}))
+            .collect();
+        assert_eq!(d["flange"], json!(flange));
+        assert_eq!(d["revision"], json!(p.revision));
+    }
+    for (m, want) in of("/lcm/SEROCS_ROBOT_STATE").zip(&records) {
+        let d = &m["decoded"];
+        assert_eq!(d["joint_names"], json!(want.robot_state.joint_names));
+        assert_eq!(d["q"], json!(want.robot_state.q));
+        assert_eq!(d["tick"], json!(want.robot_state.tick));
+    }
+    for (m, want) in of("/lcm/SEROCS_FAULTS").zip(&records) {
+        let d = &m["decoded"];
+        assert_eq!(d["names"], json!(want.faults.names));
+        assert_eq!(d["raised"], json!(want.faults.raised));
+        assert_eq!(d["active"], json!(want.faults.active));
+    }
+    for (m, want) in of("/lcm/SEROCS_HUMAN").zip(&records) {
+        let d = &m["decoded"];
+        let h = &want.human;
+        assert_eq!(d["tracked"], json!(h.tracked));
+        assert_eq!(
+            d["wrist"],
+            json!({"x": h.wrist.x, "y": h.wrist.y, "z": h.wrist.z})
+        );
+        assert_eq!(d["action"], json!(h.action));
+    }
+    for (m, want) in of("/lcm/SEROCS_PREDICTION").zip(&records) {
+        let d = &m["decoded"];
+        assert_eq!(d["predictor"], "semi-adaptive");
+        assert_eq!(d["horizon"], json!(want.prediction.horizon));
+        assert_eq!(d["points"][2]["y"], json!(want.prediction.points[2].y));
+    }
+    for (m, want) in of("/lcm/SEROCS_TIMING").zip(&records) {
+        assert_eq!(m["decoded"]["tick"], json!(want.timing.tick));
+    }
+    for topic in [
+        "/lcm/SEROCS_HUMAN_FILTERED",
+        "/lcm/SEROCS_ROBOT_COMMAND",
+        "/lcm/SEROCS_SAFETY",
+        "/lcm/SEROCS_LINK",
+    ] {
+        assert_eq!(of(topic).count(), 12, "{topic}");
+    }
+}

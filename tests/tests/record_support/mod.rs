@@ -159,3 +159,57 @@ pub(crate) fn python_read(python: &Path, file: &Path, truncated: bool) -> serde_
     );
     serde_json::from_slice(&out.stdout).expect("reader prints JSON")
 }
+
+/// The i-th telemetry record of the LCM-in-MCAP tests: every message group filled with values
+/// exact in binary and in decimal (so Python's repr and Rust's Display print them alike).
+pub(crate) fn telemetry_messages(i: u64) -> serocs_bridge::lcm::TelemetryMessages {
+    use serocs_bridge::lcm::PublisherStats;
+    use serocs_control::telemetry::{Telemetry, fault};
+    let f = i as f64;
+    let mut t = Telemetry::empty("semi-adaptive");
+    t.t = 2.0 + f * 0.125;
+    t.tick = 250 + i;
+    t.human.tracked = true;
+    t.human.wrist_raw = nalgebra::Vector3::new(0.75 + f / 64.0, -0.25, 0.375);
+    t.human.action = (i % 4) as u32;
+    t.prediction.horizon = 3;
+    t.prediction.valid = true;
+    t.prediction.points[2] = nalgebra::Vector3::new(0.5, 0.25 * f, 0.125);
+    t.robot.q = [0.5, -0.25, 0.125, f / 8.0, 0.0, 1.5];
+    t.plan.len = 16;
+    t.plan.q[15][5] = 1.25 + f;
+    t.plan.flange[15] = nalgebra::Vector3::new(0.5, 0.375, 0.0625 * f);
+    t.plan.revision = i / 4;
+    t.safety.min_distance = 0.5 - f / 128.0;
+    if i % 3 == 0 {
+        t.faults.update(fault::HUMAN_STALE);
+    }
+    let stats = PublisherStats {
+        messages: 7 * i,
+        ..PublisherStats::default()
+    };
+    serocs_bridge::lcm::TelemetryMessages::from_telemetry(&t, &JOINTS.map(String::from), &stats)
+}
+
+/// Records `n` telemetry records' LCM messages (10 ms apart from `t0_ns`) into `path` through
+/// the same topics as `serocs run`. Returns each record's messages.
+pub(crate) fn record_lcm_telemetry(
+    path: &Path,
+    n: u64,
+    t0_ns: u64,
+) -> Vec<serocs_bridge::lcm::TelemetryMessages> {
+    use serocs_bridge::lcm::mcap::TelemetryTopics;
+    use serocs_bridge::record::{Recorder, RecorderOptions};
+    let topics = TelemetryTopics::new("/serocs");
+    let recorder = Recorder::start(path, &RecorderOptions::default()).unwrap();
+    let records: Vec<_> = (0..n).map(telemetry_messages).collect();
+    for (i, m) in records.iter().enumerate() {
+        for item in topics.items(m, t0_ns + i as u64 * 10_000_000).unwrap() {
+            recorder.push(item);
+        }
+    }
+    let report = recorder.finish().unwrap();
+    assert_eq!(report.writer.messages, 10 * n);
+    assert_eq!(report.queue.dropped, 0);
+    records
+}
