@@ -181,7 +181,7 @@ pub(crate) fn telemetry_messages(i: u64) -> serocs_bridge::lcm::TelemetryMessage
     t.plan.flange[15] = nalgebra::Vector3::new(0.5, 0.375, 0.0625 * f);
     t.plan.revision = i / 4;
     t.safety.min_distance = 0.5 - f / 128.0;
-    if i % 3 == 0 {
+    if i.is_multiple_of(3) {
         t.faults.update(fault::HUMAN_STALE);
     }
     let stats = PublisherStats {
