@@ -143,7 +143,7 @@ for k in sorted(counts):
     let mut replay = master.command(serocs.to_str().unwrap());
     replay
         .current_dir(workspace_root())
-        .args(["replay", "--speed", "1"])
+        .args(["replay", "--speed", "1", "--lcm-url", &url])
         .arg(&mcap)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
@@ -160,7 +160,7 @@ for k in sorted(counts):
     );
     let out = replay.0.wait_with_output_bounded(Duration::from_secs(60));
     assert!(
-        out.contains("replayed") && out.contains("(0 skipped"),
+        out.contains("replayed") && out.contains("on LCM, 0 skipped"),
         "{out}"
     );
 }
