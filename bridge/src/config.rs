@@ -108,7 +108,8 @@ pub struct HumanConfig {
     pub topic: String,
     /// Frame the observations are expressed in. Default `base_link`.
     pub frame: String,
-    /// LCM channel of the wrist point (source `lcm`). Default `HUMAN_WRIST`.
+    /// LCM channel of the tracker's `serocs.human_input_t` (source `lcm`). Default
+    /// `SEROCS_HUMAN_INPUT`.
     pub channel: String,
     /// Recorded humans to replay (source `csv`): a CSV trajectory file (the control crate's
     /// format, `serocs_control::data::csv`) or a human_assembly directory. Default empty
@@ -136,7 +137,7 @@ impl Default for HumanConfig {
             source: HumanSource::Sim,
             topic: "/human/right_wrist".into(),
             frame: "base_link".into(),
-            channel: "HUMAN_WRIST".into(),
+            channel: crate::lcm::channel::HUMAN_INPUT.into(),
             csv: PathBuf::new(),
             placement: PlacementKind::Auto,
             anchor: serocs_control::data::synthetic::REST.into(),

@@ -534,7 +534,7 @@ fn human_feed(
             HumanFeed::ros(ros.human_receiver())
         }
         HumanSource::Lcm => HumanFeed::lcm(
-            serocs_bridge::lcm::HumanInputSubscriber::spawn(lcm_url, 64, 0)
+            serocs_bridge::lcm::HumanInputSubscriber::spawn_on(lcm_url, &h.channel, 64, 0)
                 .map_err(|e| anyhow::anyhow!("human.source = \"lcm\": {e}"))?,
         ),
     })

@@ -116,7 +116,15 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
 
     let h = &c.human;
     match h.source {
-        HumanSource::Ros => k.ros_name("human.topic", &h.topic),
+        HumanSource::Ros => {
+            k.ros_name("human.topic", &h.topic);
+            if !c.ros.enabled {
+                k.fail(
+                    "human.source",
+                    "\"ros\" needs the ROS node: set ros.enabled = true",
+                );
+            }
+        }
         HumanSource::Lcm => k.non_empty("human.channel", &h.channel, "when human.source = \"lcm\""),
         HumanSource::Csv => {
             if h.csv.as_os_str().is_empty() {
@@ -331,6 +339,9 @@ mod tests {
         c.human.source = HumanSource::Ros;
         c.human.topic = "bad topic".into();
         assert_eq!(keys(&c), ["human.topic"]);
+        c.ros.enabled = false;
+        assert_eq!(keys(&c), ["human.topic", "human.source"]);
+        c.ros.enabled = true;
         c.human.source = HumanSource::Lcm;
         c.human.channel = String::new();
         assert_eq!(keys(&c), ["human.channel"]);

@@ -49,9 +49,22 @@ pub struct HumanInputSubscriber {
 }
 
 impl HumanInputSubscriber {
-    /// Joins `url`'s group and starts the thread. `capacity` bounds the samples waiting for the
-    /// loop; `origin_utime` is the Unix time in µs of cell time 0 (see [`HumanSample`]).
+    /// Joins `url`'s group and starts the thread, listening on [`channel::HUMAN_INPUT`].
+    /// `capacity` bounds the samples waiting for the loop; `origin_utime` is the Unix time in
+    /// µs of cell time 0 (see [`HumanSample`]).
     pub fn spawn(url: &LcmUrl, capacity: usize, origin_utime: i64) -> io::Result<Self> {
+        Self::spawn_on(url, channel::HUMAN_INPUT, capacity, origin_utime)
+    }
+
+    /// [`spawn`](Self::spawn) listening on `input_channel` (`human.channel` of the
+    /// configuration) instead of [`channel::HUMAN_INPUT`].
+    pub fn spawn_on(
+        url: &LcmUrl,
+        input_channel: &str,
+        capacity: usize,
+        origin_utime: i64,
+    ) -> io::Result<Self> {
+        let input_channel = input_channel.to_string();
         let mut rx = LcmReceiver::new(url)?;
         let queue = DropOldest::new(capacity);
         let counters = Arc::new(Counters::default());
@@ -66,7 +79,7 @@ impl HumanInputSubscriber {
                         *t = rx.stats();
                     }
                     let Ok(Some(msg)) = got else { continue };
-                    if msg.channel != channel::HUMAN_INPUT {
+                    if msg.channel != input_channel {
                         c.other.fetch_add(1, Ordering::Relaxed);
                         continue;
                     }
