@@ -465,6 +465,45 @@ mod tests {
     }
 
     #[test]
+    fn a_human_assembly_directory_is_camera_placed_at_its_frame_rate() {
+        // Task2/Human1/trial3.txt: 18 values per frame, right wrist in columns 4–6, one `nan`.
+        let dir = tempfile::tempdir().unwrap();
+        let trial = dir.path().join("Task2/Human1");
+        std::fs::create_dir_all(&trial).unwrap();
+        let frame = |x: f64| {
+            let mut v = vec!["0.5".to_string(); 18];
+            v[3] = format!("{x}");
+            v[4] = "0.0".into();
+            v[5] = "1.0".into();
+            v.join(" ")
+        };
+        let mut text = String::new();
+        for i in 0..10 {
+            text.push_str(&if i == 4 {
+                frame(0.0).replacen("0.5 0.5 0.5 0", "0.5 0.5 0.5 nan", 1)
+            } else {
+                frame(0.01 * f64::from(i))
+            });
+            text.push('\n');
+        }
+        std::fs::write(trial.join("trial3.txt"), text).unwrap();
+        let anchor = Vector3::new(0.9, -0.1, 0.2);
+        let loaded = load_recording(dir.path(), 10.0, PlacementKind::Auto, anchor).unwrap();
+        assert!(
+            loaded.description.contains("1 missed frames dropped")
+                && loaded.description.contains("camera-facing-robot"),
+            "{}",
+            loaded.description
+        );
+        let h = &loaded.humans[0];
+        // 10 frames at 10 Hz: 0.9 s; camera +x (image right) is base −y; task 2 is action 1.
+        assert!((h.duration() - 0.9).abs() < 1e-12);
+        let d = h.wrist(0.9) - h.wrist(0.0);
+        assert!((d - Vector3::new(0.0, -0.09, 0.0)).norm() < 1e-12, "{d}");
+        assert_eq!(h.action(0.0), 1);
+    }
+
+    #[test]
     fn the_sim_human_cycles_through_its_motions() {
         let h = sim_human(&[0, 2], 0).unwrap();
         assert_eq!(h.action(0.1), 0);
