@@ -4,7 +4,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use serocs_lcm_types::serocs::*;
-use serocs_lcm_types::{LcmType, Ros1Message};
+use serocs_lcm_types::Ros1Message;
 
 fn check<T: Ros1Message>(data: &[u8]) {
     if let Ok(m) = T::from_ros1(data) {
