@@ -13,7 +13,9 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 
 use anyhow::Context as _;
-use serocs_bridge::lcm::mcap::{LCM_CHANNEL_KEY, LCM_TYPE_KEY, lcm_from_ros1};
+use serocs_bridge::lcm::mcap::{
+    LCM_CHANNEL_KEY, LCM_FINGERPRINT_KEY, LCM_TYPE_KEY, fingerprint_matches, lcm_from_ros1,
+};
 use serocs_bridge::lcm::{LcmSender, LcmUrl};
 use serocs_bridge::record::{ReplayMessage, ReplayOptions, SystemClock, replay};
 use serocs_bridge::ros1::msgs::{
@@ -112,6 +114,16 @@ fn route(node: Option<&Node>, lcm_on: bool, m: &ReplayMessage<'_>) -> Result<Rou
         m.metadata.get(LCM_CHANNEL_KEY),
         m.metadata.get(LCM_TYPE_KEY),
     ) {
+        let recorded = m.metadata.get(LCM_FINGERPRINT_KEY);
+        if let Some(fp) = recorded
+            && fingerprint_matches(lcm_type, fp) == Some(false)
+        {
+            tracing::warn!(
+                "{}: recorded with another version of {lcm_type} (fingerprint {fp}); skipped",
+                m.topic
+            );
+            return Ok(Route::Skip);
+        }
         return Ok(if lcm_on {
             Route::Lcm {
                 channel: channel.clone(),

@@ -131,6 +131,19 @@ pub enum TranscodeError {
     Encode(#[from] EncodeError),
 }
 
+/// Whether a recorded channel's `lcm_fingerprint` (`0x…`) is the fingerprint serocs' own
+/// `lcm_type` has now: `Some(false)` means the file was recorded with another version of the
+/// type and must not be decoded with this one; `None` when the type is unknown or the value
+/// unreadable.
+pub fn fingerprint_matches(lcm_type: &str, recorded: &str) -> Option<bool> {
+    let (_, now) = serocs_lcm_types::ALL_TYPES
+        .iter()
+        .find(|(name, _)| *name == lcm_type)?;
+    let hex = recorded.strip_prefix("0x")?;
+    let then = u64::from_str_radix(hex, 16).ok()?;
+    Some(then == *now)
+}
+
 fn transcode<M: Ros1Message>(ros1: &[u8]) -> Result<Vec<u8>, TranscodeError> {
     Ok(M::from_ros1(ros1)?.encode()?)
 }
@@ -189,6 +202,15 @@ mod tests {
             let fp = u64::from_str_radix(&item.topic.metadata[LCM_FINGERPRINT_KEY][2..], 16);
             assert_eq!(fp.unwrap().to_be_bytes(), lcm[..8]);
         }
+        assert_eq!(
+            fingerprint_matches(Plan::TYPE_NAME, &format!("{:#018x}", Plan::FINGERPRINT)),
+            Some(true)
+        );
+        assert_eq!(
+            fingerprint_matches(Plan::TYPE_NAME, "0x0000000000000001"),
+            Some(false)
+        );
+        assert_eq!(fingerprint_matches("serocs.nope_t", "0x1"), None);
         assert!(matches!(
             lcm_from_ros1("serocs.nope_t", &[]),
             Err(TranscodeError::UnknownType(_))
