@@ -228,7 +228,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 
     // The cell and the human.
     let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
-    let mut human_feed = human_feed(&cfg, &lcm_url, ros.as_ref())?;
+    let mut human_feed = open_human_feed(&cfg, &lcm_url, ros.as_ref())?;
 
     let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
     let cpu_before = cpu::threads();
@@ -497,7 +497,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// The configured human source. Loading errors name the key (`human.csv: …`).
-fn human_feed(
+fn open_human_feed(
     cfg: &RunConfig,
     lcm_url: &serocs_bridge::lcm::LcmUrl,
     ros: Option<&serocs_bridge::ros1::bridge_thread::Ros1Bridge>,
