@@ -6,7 +6,7 @@
 //!   ([`KinectSensor`]: rate, latency, noise).
 //! * `csv`: recorded trajectories (a CSV file in the control crate's format, or a
 //!   human_assembly directory), placed into `base_link` by
-//!   [`Placement`](serocs_control::sim::recorded::Placement) as `serocs experiment --recorded`
+//!   [`Placement`] as `serocs experiment --recorded`
 //!   does, played one after another and looping at the end ([`RecordedLoop`]), seen through the
 //!   same simulated tracker as the sim human.
 //! * `ros` / `lcm`: samples received by the ROS node or the LCM subscriber, popped from their

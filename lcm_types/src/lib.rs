@@ -4,6 +4,8 @@
 //! source of truth: `build.rs` parses them with `serocs-lcm-gen`, computes each fingerprint with
 //! lcm-gen's algorithm and emits the structs in [`serocs`] with their encode/decode. The same files
 //! feed lcm-gen for other languages (`scripts/lcm-spy-jar` builds lcm-spy's Java jar from them).
+//! Every type also has a ROS 1 form ([`Ros1Message`]: genmsg definition, md5sum, little-endian
+//! serialisation), which is how the telemetry is recorded into MCAP on the `ros1` profile.
 //!
 //! ```
 //! use serocs_lcm_types::{LcmType, serocs::{HumanInput, Vec3}};

@@ -3,7 +3,7 @@
 //! definition and md5sum, and read back to the same Rust value. This is how the LCM telemetry
 //! is recorded into MCAP on the `ros1` profile (Foxglove decodes it), and how `serocs replay`
 //! turns it back into LCM: ROS 1 bytes → [`Ros1Message::from_ros1`] →
-//! [`LcmType::encode`](crate::LcmType::encode).
+//! [`LcmType::encode`].
 //!
 //! ROS 1 serialisation: little-endian primitives, `bool`/`uint8`/`int8` one byte, strings a u32
 //! byte length then the bytes (no NUL), variable arrays a u32 element count then the elements,
