@@ -127,6 +127,8 @@ for k in sorted(counts):
         "/tf_static",
         "/diagnostics",
         "/serocs/plan_markers",
+        "/lcm/SEROCS_PLAN",
+        "/lcm/SEROCS_ROBOT_STATE",
     ] {
         assert!(topics.iter().any(|x| x == t), "{t} missing from {topics:?}");
     }
