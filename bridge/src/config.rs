@@ -17,6 +17,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 use serocs_control::geometry::HumanRadii;
+use serocs_control::predict::PredictorKind;
+
+use crate::human_feed::PlacementKind;
 use serocs_control::ssa::SsaParams;
 use serocs_control::telemetry::MAX_PLAN_POINTS;
 
@@ -90,7 +93,8 @@ pub enum HumanSource {
     Ros,
     /// An LCM channel (`channel`).
     Lcm,
-    /// A recorded CSV trajectory replayed at its own timestamps (`csv`).
+    /// Recorded trajectories (`csv`: a CSV file or a human_assembly directory) replayed at
+    /// their own timestamps through the simulated tracker, looping.
     Csv,
 }
 
@@ -104,10 +108,22 @@ pub struct HumanConfig {
     pub topic: String,
     /// Frame the observations are expressed in. Default `base_link`.
     pub frame: String,
-    /// LCM channel of the wrist point (source `lcm`). Default `HUMAN_WRIST`.
+    /// LCM channel of the tracker's `serocs.human_input_t` (source `lcm`). Default
+    /// `SEROCS_HUMAN_INPUT`.
     pub channel: String,
-    /// CSV file to replay (source `csv`). Default empty (required for `csv`).
+    /// Recorded humans to replay (source `csv`): a CSV trajectory file (the control crate's
+    /// format, `serocs_control::data::csv`) or a human_assembly directory. Default empty
+    /// (required for `csv`).
     pub csv: PathBuf,
+    /// How the recording is put into `base_link` (source `csv`): `auto` (a human_assembly
+    /// directory is camera-facing-robot, a CSV keeps its axes), `camera-facing-robot` or
+    /// `identity`. Default `auto`.
+    pub placement: PlacementKind,
+    /// Where each recorded trajectory's mean wrist is placed, `base_link`, m (source `csv`).
+    /// Default the synthetic human's rest pose (0.95, −0.22, 0.12).
+    pub anchor: [f64; 3],
+    /// Frame rate of a human_assembly recording, Hz (undocumented upstream). Default 20.
+    pub frame_rate_hz: f64,
     /// Action labels (0–3) the simulated human performs in order (source `sim`).
     /// Default `[0, 1, 2, 3]`.
     pub motions: Vec<u8>,
@@ -121,28 +137,35 @@ impl Default for HumanConfig {
             source: HumanSource::Sim,
             topic: "/human/right_wrist".into(),
             frame: "base_link".into(),
-            channel: "HUMAN_WRIST".into(),
+            channel: crate::lcm::channel::HUMAN_INPUT.into(),
             csv: PathBuf::new(),
+            placement: PlacementKind::Auto,
+            anchor: serocs_control::data::synthetic::REST.into(),
+            frame_rate_hz: serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ,
             motions: vec![0, 1, 2, 3],
             seed: 0,
         }
     }
 }
 
-/// Which human motion predictor runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum PredictorKind {
-    /// No prediction: the planners see the current wrist position only.
-    None,
-    /// Offline linear regression (needs `model`).
-    Lr,
-    /// Linear regression adapted online by RLS-PAA (starts from `model`, or from zero).
-    LrRls,
-    /// Offline neural network (needs `model`).
-    Nn,
-    /// Neural network whose last layer is adapted online by RLS-PAA (needs `model`).
-    SemiAdaptive,
+/// `predictor.kind` in the file: [`PredictorKind`] by its command-line name (`none`, `lr`,
+/// `lr-rls`, `nn`, `semi-adaptive`, [`PredictorKind::name`]). The control crate's own serde
+/// form (variant names) stays what model files use; the configuration speaks the names
+/// `serocs run --predictor` takes.
+mod predictor_kind_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+    use serocs_control::predict::PredictorKind;
+
+    pub(super) fn serialize<S: Serializer>(k: &PredictorKind, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(k.name())
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PredictorKind, D::Error> {
+        const NAMES: [&str; 5] = ["none", "lr", "lr-rls", "nn", "semi-adaptive"];
+        let name = String::deserialize(d)?;
+        name.parse()
+            .map_err(|_| serde::de::Error::unknown_variant(&name, &NAMES))
+    }
 }
 
 /// `[predictor]`: human motion prediction.
@@ -151,6 +174,7 @@ pub enum PredictorKind {
 pub struct PredictorConfig {
     /// `none`, `lr`, `lr-rls`, `nn` or `semi-adaptive`. Default `semi-adaptive` (the paper's
     /// best model).
+    #[serde(with = "predictor_kind_name")]
     pub kind: PredictorKind,
     /// Model file written by `serocs train`. Default empty: the models are trained at start-up
     /// on the shipped synthetic set.
@@ -712,6 +736,19 @@ mod tests {
         let text = "[predictor]\nkind = \"lstm\"\n";
         let e = RunConfig::parse(text, "f.toml").unwrap_err().to_string();
         assert!(e.contains("predictor.kind: unknown variant `lstm`"), "{e}");
+    }
+
+    #[test]
+    fn predictor_kind_is_the_control_type_by_its_cli_name() {
+        for k in PredictorKind::ALL {
+            let text = format!("[predictor]\nkind = \"{}\"\n", k.name());
+            assert_eq!(RunConfig::parse(&text, "f.toml").unwrap().predictor.kind, k);
+            let mut c = RunConfig::default();
+            c.apply_override("predictor.kind", k.name()).unwrap();
+            assert_eq!(c.predictor.kind, k);
+        }
+        let shown = toml::to_string(&RunConfig::default()).unwrap();
+        assert!(shown.contains("kind = \"semi-adaptive\""), "{shown}");
     }
 
     #[test]

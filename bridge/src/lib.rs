@@ -9,6 +9,7 @@
 
 pub mod config;
 pub mod fanuc;
+pub mod human_feed;
 pub mod lcm;
 pub mod planner_thread;
 pub mod queue;
