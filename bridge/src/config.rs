@@ -381,6 +381,55 @@ impl RecordConfig {
     }
 }
 
+/// `[faults]`: when tracking or state counts as lost, and the fault drills of the session.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FaultsConfig {
+    /// Human tracking older than this is stale: the human is held at the last position with
+    /// a margin growing at the human speed bound, s, > 0. Default 0.25.
+    pub human_stale_after_s: f64,
+    /// Human tracking older than this is lost: the robot stops, s, ≥ human_stale_after_s.
+    /// Default 1.0.
+    pub human_lost_after_s: f64,
+    /// A robot state older than this is stale: the robot holds until a fresh one, s, > 0.
+    /// Default 0.1.
+    pub state_stale_after_s: f64,
+    /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see `serocs::drill`).
+    /// Default none.
+    pub inject: Vec<String>,
+}
+
+impl Default for FaultsConfig {
+    fn default() -> Self {
+        Self {
+            human_stale_after_s: 0.25,
+            human_lost_after_s: 1.0,
+            state_stale_after_s: 0.1,
+            inject: Vec::new(),
+        }
+    }
+}
+
+impl FaultsConfig {
+    /// The drills of `inject`, parsed (validate first; an entry that does not parse is an
+    /// error naming its index).
+    pub fn injections(&self) -> Result<Vec<crate::drill::Injection>, ConfigError> {
+        self.inject
+            .iter()
+            .enumerate()
+            .map(|(i, s)| {
+                s.parse().map_err(|e: crate::drill::DrillError| {
+                    ConfigError::Invalid(vec![Issue {
+                        key: format!("faults.inject[{i}]"),
+                        message: e.to_string(),
+                        location: None,
+                    }])
+                })
+            })
+            .collect()
+    }
+}
+
 /// `[run]`: the run itself.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -422,6 +471,8 @@ pub struct RunConfig {
     pub ros: RosConfig,
     /// `[record]`.
     pub record: RecordConfig,
+    /// `[faults]`.
+    pub faults: FaultsConfig,
     /// `[run]`.
     pub run: RunSection,
 }
@@ -634,7 +685,7 @@ impl RunConfig {
 }
 
 /// The section names, in file order.
-pub const SECTIONS: [&str; 10] = [
+pub const SECTIONS: [&str; 11] = [
     "controller",
     "human",
     "predictor",
@@ -644,6 +695,7 @@ pub const SECTIONS: [&str; 10] = [
     "lcm",
     "ros",
     "record",
+    "faults",
     "run",
 ];
 

@@ -8,6 +8,7 @@
 //! transport over std sockets and threads on top.
 
 pub mod config;
+pub mod drill;
 pub mod fanuc;
 pub mod lcm;
 pub mod queue;

@@ -24,7 +24,7 @@
 //! | human not seen for `human_stale_after` | hold the human at its last position with a margin growing at `human_speed_bound` |
 //! | human not seen for `human_lost_after` | stop (zero velocity) until tracking returns |
 //! | prediction NaN, inf or farther than `prediction_max_jump` from the human | ignore the prediction this tick (no-prediction behaviour) and widen the margin by `invalid_prediction_margin` |
-//! | missed deadline | the SSA uses the real elapsed time since the last tick, so its one-step bound still holds |
+//! | missed deadline (late tick, or skipped deadlines counted by the driver) | flagged; the SSA uses the real elapsed time since the last tick, so its one-step bound still holds |
 //! | no feasible SSA command | the SSA's own fallback (retreat along the distance gradient or stop), flagged |
 //!
 //! ## The setpoint
@@ -348,7 +348,11 @@ impl Cell {
             .unwrap_or(dt_nominal);
         self.last_t = Some(t);
         let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN);
-        if input.timing.jitter > dt_nominal {
+        // A late tick (jitter beyond a period), or deadlines the driver's scheduler skipped
+        // since the last tick (a scheduler that skips reports small jitter after a stall).
+        if input.timing.jitter > dt_nominal
+            || input.timing.deadline_misses > self.telemetry.timing.deadline_misses
+        {
             faults |= fault::DEADLINE_MISSED;
         }
 

@@ -306,6 +306,34 @@ fn missed_deadline_is_flagged_and_the_next_command_respects_limits() {
 }
 
 #[test]
+fn deadlines_skipped_by_the_scheduler_are_flagged_once() {
+    // A scheduler that skips missed deadlines reports a small jitter on the tick after a
+    // stall but a grown miss counter: the cell flags that tick, and only that one.
+    let mut c = cell(PredictorKind::NoPrediction);
+    let q0 = fixture().workcell.task.idle.q;
+    let dt = c.config().period;
+    let mut input = CellInput::at(0.0, state(q0), obs(0.0, far_wrist()));
+    c.step(&input);
+    assert!(!c.telemetry().faults.is_active(fault::DEADLINE_MISSED));
+    let t = 13.0 * dt;
+    input = CellInput::at(t, state(q0), obs(t, far_wrist()));
+    input.timing.jitter = 0.1 * dt;
+    input.timing.deadline_misses = 11;
+    let cmd = c.step(&input);
+    assert!(c.telemetry().faults.is_active(fault::DEADLINE_MISSED));
+    assert_eq!(c.telemetry().faults.raised[5], 1);
+    let vmax = fixture().model.limits().velocity;
+    for j in 0..6 {
+        assert!(cmd.qd[j].abs() <= vmax[j] + 1e-9);
+    }
+    let t = 14.0 * dt;
+    input = CellInput::at(t, state(q0), obs(t, far_wrist()));
+    input.timing.deadline_misses = 11;
+    c.step(&input);
+    assert!(!c.telemetry().faults.is_active(fault::DEADLINE_MISSED));
+}
+
+#[test]
 fn bad_cell_parameters_name_the_key() {
     let f = fixture();
     let cfg = CellConfig {

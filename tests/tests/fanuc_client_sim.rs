@@ -352,3 +352,48 @@ fn drives_off_holds_the_point_until_power_returns() {
     assert_eq!(client.health().fault, None);
     shutdown_bounded(client);
 }
+
+#[test]
+fn client_side_drop_closes_both_sockets_holds_off_then_reconnects() {
+    let sim = SimController::spawn(SimConfig::ephemeral()).unwrap();
+    let client = FanucClient::connect(client_for(&sim));
+    wait_for("connected", Duration::from_secs(3), || {
+        let h = client.health();
+        h.motion_connected && h.state_connected && client.state().is_some()
+    });
+    assert_eq!(
+        (sim.counters().motion_clients, sim.counters().state_clients),
+        (1, 1)
+    );
+    // The drill of a cable pull: this side closes both sockets and stays off for 2 s.
+    client.drop_connections(Duration::from_secs(2));
+    wait_for("both down", Duration::from_secs(2), || {
+        let h = client.health();
+        !h.motion_connected && !h.state_connected
+    });
+    assert!(matches!(
+        client.health().last_error,
+        Some(LinkError::Disconnected {
+            kind: std::io::ErrorKind::ConnectionAborted,
+            ..
+        })
+    ));
+    // Held off: the controller has seen no new client well inside the 2 s.
+    thread::sleep(Duration::from_millis(200));
+    assert_eq!(
+        (sim.counters().motion_clients, sim.counters().state_clients),
+        (1, 1)
+    );
+    // Then both reconnect by themselves and the state flows again.
+    wait_for("reconnected", Duration::from_secs(10), || {
+        let h = client.health();
+        h.motion_connected
+            && h.state_connected
+            && sim.counters().motion_clients == 2
+            && sim.counters().state_clients == 2
+            && client
+                .state()
+                .is_some_and(|s| s.age < Duration::from_millis(100))
+    });
+    shutdown_bounded(client);
+}

@@ -1,15 +1,24 @@
-//! `serocs run` end to end: the real binary for a few seconds against the embedded simulated
-//! controller, with a real rosmaster and a real LCM subscriber (PyPI lcm) attached; the MCAP
-//! it writes is validated by an independent reader (PyPI mcap + mcap-ros1-support) that
-//! decodes every channel. A fault is injected by starting without a master for the first part
-//! (ROS down → control continues), and the session summary must report the run.
+//! `serocs run` end to end: the real binary against the embedded simulated controller, with a
+//! real rosmaster and a real LCM subscriber (PyPI lcm, decoding with lcm-gen's Python types)
+//! attached; the MCAP it writes is validated by an independent reader (PyPI mcap +
+//! mcap-ros1-support) that decodes every channel.
+//!
+//! The run is a fault drill: every fault of issue #8 is injected once (`--inject`: link drop,
+//! e-stop, human lost, tracker glitch, missed deadline, LCM down) and the rosmaster is stopped
+//! and restarted mid-run (ROS down). From the telemetry the subscriber heard it checks that each
+//! fault bit rose inside its window, that the robot held (zero commanded velocity, no motion)
+//! while the link, the e-stop or the human was lost, that it resumed afterwards, that the
+//! setpoint never led the arm by more than the cell allows, and that the session summary and
+//! the fault counters count the drills.
 
 mod lcm_support;
 mod record_support;
 mod ros1_support;
 
+use std::io::{BufRead as _, BufReader, Read as _};
 use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
 
 use serocs_tests::workspace_root;
 
@@ -42,9 +51,178 @@ fn serocs_binary() -> std::path::PathBuf {
     target.join("debug/serocs")
 }
 
+/// Session seconds of the drills (`KIND@T+DUR`) and of the ROS master outage.
+const DRILLS: [&str; 6] = [
+    "link-drop@2.5+0.5",
+    "estop@4.5+1",
+    "human-lost@7+1.5",
+    "tracker-glitch@10",
+    "deadline-miss@11+0.1",
+    "lcm-down@12+1",
+];
+const ROS_DOWN_AT: f64 = 14.0;
+const RUN_S: f64 = 18.0;
+
+/// Fault bits (serocs_control::telemetry::fault).
+const LINK_LOST: u32 = 1 << 0;
+const ESTOP: u32 = 1 << 1;
+const HUMAN_LOST: u32 = 1 << 3;
+const PREDICTION_INVALID: u32 = 1 << 4;
+const DEADLINE_MISSED: u32 = 1 << 5;
+const ROS_DOWN: u32 = 1 << 8;
+const LCM_DOWN: u32 = 1 << 9;
+const HOLDING: u32 = LINK_LOST | ESTOP | HUMAN_LOST;
+
+/// The python subscriber: decodes the faults, command, state and timing of every tick with
+/// lcm-gen's types and writes one line per message to a file; counts every SEROCS_ channel on
+/// stdout. Ends 4 s after the last message (serocs trains its models before it publishes),
+/// at most 280 s.
+const SUBSCRIBER: &str = r#"
+import sys, time, lcm
+from serocs import faults_t, robot_command_t, robot_state_t, timing_t
+url, out = sys.argv[1], sys.argv[2]
+counts, rows, last = {}, [], [None]
+j = lambda v: ",".join(repr(float(x)) for x in v)
+def on(ch, data):
+    counts[ch] = counts.get(ch, 0) + 1
+    last[0] = time.time()
+    if ch == "SEROCS_FAULTS":
+        m = faults_t.decode(data)
+        rows.append("F %d %d %d %s" % (m.tick, m.utime, m.active, ",".join(str(x) for x in m.raised)))
+    elif ch == "SEROCS_ROBOT_COMMAND":
+        m = robot_command_t.decode(data)
+        rows.append("C %d %d %s %s" % (m.tick, m.utime, j(m.q), j(m.qd)))
+    elif ch == "SEROCS_ROBOT_STATE":
+        m = robot_state_t.decode(data)
+        rows.append("S %d %d %s" % (m.tick, m.utime, j(m.q)))
+    elif ch == "SEROCS_TIMING":
+        m = timing_t.decode(data)
+        rows.append("T %d %d %r %d" % (m.tick, m.utime, m.jitter, m.deadline_misses))
+lc = lcm.LCM(url)
+lc.subscribe("SEROCS_.*", on)
+end = time.time() + 280.0
+while time.time() < end:
+    lc.handle_timeout(100)
+    if last[0] is not None and time.time() - last[0] > 4.0:
+        break
+with open(out, "w") as f:
+    f.write("\n".join(rows) + "\n")
+for k in sorted(counts):
+    print(k, counts[k])
+"#;
+
+/// One tick as heard on LCM (the parts that arrived).
+#[derive(Debug, Default, Clone)]
+struct Tick {
+    t: f64,
+    active: Option<u32>,
+    raised: Vec<u64>,
+    q_cmd: Option<[f64; 6]>,
+    qd_cmd: Option<[f64; 6]>,
+    q: Option<[f64; 6]>,
+    misses: Option<u64>,
+}
+
+fn joints(s: &str) -> [f64; 6] {
+    let v: Vec<f64> = s.split(',').map(|x| x.parse().unwrap()).collect();
+    v.try_into().expect("6 joints")
+}
+
+fn parse_ticks(text: &str) -> Vec<Tick> {
+    let mut by_tick: std::collections::BTreeMap<u64, Tick> = Default::default();
+    for line in text.lines().filter(|l| !l.is_empty()) {
+        let f: Vec<&str> = line.split(' ').collect();
+        let tick = by_tick.entry(f[1].parse().unwrap()).or_default();
+        tick.t = f[2].parse::<f64>().unwrap() * 1e-6;
+        match f[0] {
+            "F" => {
+                tick.active = Some(f[3].parse().unwrap());
+                tick.raised = f[4].split(',').map(|x| x.parse().unwrap()).collect();
+            }
+            "C" => {
+                tick.q_cmd = Some(joints(f[3]));
+                tick.qd_cmd = Some(joints(f[4]));
+            }
+            "S" => tick.q = Some(joints(f[3])),
+            "T" => tick.misses = Some(f[4].parse().unwrap()),
+            other => panic!("unknown row {other}"),
+        }
+    }
+    by_tick.into_values().collect()
+}
+
+fn in_window(ticks: &[Tick], from: f64, to: f64) -> impl Iterator<Item = &Tick> {
+    ticks.iter().filter(move |k| k.t >= from && k.t < to)
+}
+
+/// Longest run of consecutive heard ticks in `[from, to)` with `bit` active, in seconds.
+fn longest_active(ticks: &[Tick], bit: u32, from: f64, to: f64) -> f64 {
+    let (mut best, mut since) = (0.0f64, None::<f64>);
+    for k in in_window(ticks, from, to).filter(|k| k.active.is_some()) {
+        if k.active.unwrap() & bit != 0 {
+            let s = *since.get_or_insert(k.t);
+            best = best.max(k.t - s);
+        } else {
+            since = None;
+        }
+    }
+    best
+}
+
+/// The faults counter of `bit` at the last heard tick before `t`.
+fn raised_before(ticks: &[Tick], bit: u32, t: f64) -> u64 {
+    ticks
+        .iter()
+        .filter(|k| k.t < t && !k.raised.is_empty())
+        .last()
+        .map_or(0, |k| k.raised[bit.trailing_zeros() as usize])
+}
+
+fn max_abs(v: &[f64; 6]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// Largest per-joint spread of the measured joints over `[from, to)`.
+fn q_spread(ticks: &[Tick], from: f64, to: f64) -> f64 {
+    let qs: Vec<[f64; 6]> = in_window(ticks, from, to).filter_map(|k| k.q).collect();
+    (0..6)
+        .map(|j| {
+            let (lo, hi) = qs
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
+                    (lo.min(q[j]), hi.max(q[j]))
+                });
+            if qs.is_empty() { 0.0 } else { hi - lo }
+        })
+        .fold(0.0, f64::max)
+}
+
+/// First and last heard tick in `[from, to)` with `bit` active.
+fn active_span(ticks: &[Tick], bit: u32, from: f64, to: f64) -> Option<(f64, f64)> {
+    let times: Vec<f64> = in_window(ticks, from, to)
+        .filter(|k| k.active.is_some_and(|a| a & bit != 0))
+        .map(|k| k.t)
+        .collect();
+    Some((*times.first()?, *times.last()?))
+}
+
+/// Asserts the robot moves again in `[from, to)`: a tick with no holding fault and a
+/// non-zero commanded velocity, and measurable motion of the arm.
+fn assert_resumed(ticks: &[Tick], what: &str, from: f64, to: f64) {
+    let moving = in_window(ticks, from, to).any(|k| {
+        k.active.is_some_and(|a| a & HOLDING == 0) && k.qd_cmd.is_some_and(|qd| max_abs(&qd) > 1e-3)
+    });
+    assert!(moving, "{what}: no commanded motion in [{from}, {to})");
+    let spread = q_spread(ticks, from, to);
+    assert!(
+        spread > 1e-3,
+        "{what}: the arm did not move in [{from}, {to}): {spread}"
+    );
+}
+
 #[test]
-fn serocs_run_with_rosmaster_lcm_and_mcap() {
-    let Some(master) = ros1_support::Master::start() else {
+fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
+    let Some(mut master) = ros1_support::Master::start() else {
         return;
     };
     let Some(lcm_python) = lcm_support::python() else {
@@ -56,36 +234,16 @@ fn serocs_run_with_rosmaster_lcm_and_mcap() {
     let serocs = serocs_binary();
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("session.mcap");
+    let rows_path = dir.path().join("ticks.txt");
     let url = lcm_support::url(7695);
+    let pydir = lcm_support::gen_python(dir.path());
 
-    // A real LCM subscriber: counts the serocs channels it hears, until 3 s of silence after
-    // the first message (serocs trains its models before it publishes), at most 280 s.
-    let counter = r#"
-import sys, time, lcm
-url = sys.argv[1]
-counts = {}
-last = [None]
-lc = lcm.LCM(url)
-def on(ch, data):
-    counts[ch] = counts.get(ch, 0) + 1
-    last[0] = time.time()
-lc.subscribe("SEROCS_.*", on)
-end = time.time() + 280.0
-while time.time() < end:
-    lc.handle_timeout(100)
-    if last[0] is not None and time.time() - last[0] > 3.0:
-        break
-for k in sorted(counts):
-    print(k, counts[k])
-"#;
-    let mut sub = lcm_support::Reaper(
-        Command::new(&lcm_python)
-            .args(["-u", "-c", counter, &url])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("python lcm subscriber starts"),
-    );
+    let mut sub = lcm_support::Reaper(lcm_support::spawn_python(
+        &lcm_python,
+        &pydir,
+        SUBSCRIBER,
+        &[&url, rows_path.to_str().unwrap()],
+    ));
     std::thread::sleep(Duration::from_millis(500));
 
     let mut cmd = Command::new(&serocs);
@@ -93,12 +251,11 @@ for k in sorted(counts):
         .args([
             "run",
             "--duration",
-            "8",
+            &RUN_S.to_string(),
             "--quiet",
             "--bench",
-            "--predictor",
-            "nn",
         ])
+        .args(["--predictor", "nn"])
         .arg("--record")
         .arg(&mcap)
         .args(["--set", &format!("lcm.url={url}")])
@@ -106,19 +263,81 @@ for k in sorted(counts):
         .env("ROS_MASTER_URI", master.uri())
         .env("ROS_IP", "127.0.0.1")
         .env("ROS_HOME", master.home.path())
-        .env("RUST_LOG", "warn");
-    let out = ros1_support::run_bounded(cmd, Duration::from_secs(300));
-    let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for d in DRILLS {
+        cmd.args(["--inject", d]);
+    }
+    let mut child = lcm_support::Reaper(cmd.spawn().expect("serocs starts"));
+    let stdout = {
+        let mut out = child.0.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            let mut s = String::new();
+            let _ = out.read_to_string(&mut s);
+            s
+        })
+    };
+    let (started_tx, started_rx) = mpsc::channel();
+    let stderr = {
+        let err = child.0.stderr.take().unwrap();
+        std::thread::spawn(move || {
+            let mut all = String::new();
+            for line in BufReader::new(err).lines().map_while(Result::ok) {
+                // Printed as the control loop's clock starts.
+                if line.starts_with("serocs run:") {
+                    let _ = started_tx.send(Instant::now());
+                }
+                all.push_str(&line);
+                all.push('\n');
+            }
+            all
+        })
+    };
+    let started = started_rx
+        .recv_timeout(Duration::from_secs(240))
+        .expect("serocs started its control loop within 240 s");
+
+    // ROS down: the master stops mid-run and comes back on the same port.
+    let until = started + Duration::from_secs_f64(ROS_DOWN_AT);
+    std::thread::sleep(until.saturating_duration_since(Instant::now()));
+    let port = master.port;
+    master.stop();
+    let _first_master = master;
+    let master = ros1_support::Master::start_with("/usr/bin/rosmaster".into(), port);
+
+    let end = Instant::now() + Duration::from_secs(120);
+    let status = loop {
+        if let Some(s) = child.0.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < end, "serocs run did not finish");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let stdout = stdout.join().unwrap();
+    let stderr = stderr.join().unwrap();
     assert!(
-        out.status.success(),
-        "serocs run failed: {}",
-        ros1_support::text(&out)
+        status.success(),
+        "serocs run failed: {status}\n{stdout}\n{stderr}"
     );
     assert!(stdout.contains("safety (eq. 11"), "{stdout}");
     assert!(stdout.contains("efficiency (eq. 12"), "{stdout}");
     assert!(stdout.contains("prediction error (nn)"), "{stdout}");
     assert!(stdout.contains("CPU per thread"), "{stdout}");
     assert!(stdout.contains("recorded"), "{stdout}");
+    // Every drill was logged and is listed in the summary.
+    for d in DRILLS {
+        assert!(
+            stdout.contains(&format!("fault drill {d}: injected at")),
+            "{d} missing from the summary:\n{stdout}"
+        );
+        assert!(
+            stderr.contains(&format!("fault drill {d}: injected at t =")),
+            "{d} not logged:\n{stderr}"
+        );
+    }
+    assert!(stderr.contains("LCM down: "), "{stderr}");
 
     // The LCM subscriber heard every telemetry channel.
     let sub_out = sub.0.wait_with_output_bounded(Duration::from_secs(60));
@@ -140,11 +359,80 @@ for k in sorted(counts):
             .unwrap_or(0);
         assert!(n > 100, "{channel}: {n} messages\n{sub_out}");
     }
+    let ticks = parse_ticks(&std::fs::read_to_string(&rows_path).unwrap());
+    assert!(ticks.len() > 1000, "{} ticks heard", ticks.len());
+    let report = FaultReport::new(&ticks, &stdout);
 
-    // The MCAP: an independent reader decodes every channel.
-    let report = record_support::python_read(&mcap_python, &mcap, false);
-    assert!(report["error"].is_null(), "{report}");
-    let topics: Vec<String> = report["channels"]
+    // While the link, the e-stop or the human is lost the command is a hold: zero velocity.
+    for k in ticks
+        .iter()
+        .filter(|k| k.active.is_some_and(|a| a & HOLDING != 0))
+    {
+        if let Some(qd) = k.qd_cmd {
+            assert_eq!(max_abs(&qd), 0.0, "moving while held at t {}: {k:?}", k.t);
+        }
+    }
+    // Whatever happens, the setpoint never leads the measured arm by more than the cell's
+    // max_setpoint_lead (0.15 rad) — also on the tick after the stall.
+    for k in &ticks {
+        if let (Some(q), Some(qc)) = (k.q, k.q_cmd) {
+            let lead = (0..6).map(|j| (qc[j] - q[j]).abs()).fold(0.0, f64::max);
+            assert!(lead <= 0.15 + 1e-9, "setpoint lead {lead} at t {}", k.t);
+        }
+    }
+
+    // link-drop@2.5+0.5: link lost, held, reconnected, resumed.
+    report.raised_in(LINK_LOST, 2.5, 3.0 + 1.5, 0.3);
+    assert_resumed(&ticks, "after the link drop", 3.0, 4.5);
+    // estop@4.5+1: held with the arm still, resumed after the release.
+    let (on, off) = report.raised_in(ESTOP, 4.5, 5.5 + 0.6, 0.5);
+    let spread = q_spread(&ticks, on + 0.1, off);
+    assert!(spread < 2e-3, "the arm moved {spread} rad under e-stop");
+    assert_resumed(&ticks, "after the e-stop", off, 7.0);
+    // human-lost@7+1.5: stale, then lost after 1 s: stopped, resumed when tracking returns.
+    let (on, off) = report.raised_in(HUMAN_LOST, 7.0 + 0.9, 8.5 + 0.3, 0.3);
+    let spread = q_spread(&ticks, on + 0.4, off);
+    assert!(
+        spread < 2e-3,
+        "the arm moved {spread} rad with the human lost"
+    );
+    assert_resumed(&ticks, "after tracking returned", off, 10.0);
+    // tracker-glitch@10: the prediction is distrusted.
+    report.raised_in(PREDICTION_INVALID, 10.0, 11.0, 0.0);
+    // deadline-miss@11+0.1: the scheduler skipped ≥ 10 deadlines at once, and it was flagged.
+    report.raised_in(DEADLINE_MISSED, 11.0, 11.5, 0.0);
+    let timing: Vec<(f64, u64)> = in_window(&ticks, 10.5, 11.6)
+        .filter_map(|k| Some((k.t, k.misses?)))
+        .collect();
+    let jump = timing
+        .windows(2)
+        .map(|w| w[1].1 - w[0].1)
+        .max()
+        .unwrap_or(0);
+    assert!(
+        jump >= 10,
+        "no stall of 0.1 s in the miss counter: {timing:?}"
+    );
+    // lcm-down@12+1: nothing heard during the outage, the counter rose by the time it came
+    // back (the bit itself travels on the MCAP, below).
+    let heard = in_window(&ticks, 12.1, 12.9).count();
+    assert_eq!(heard, 0, "LCM telemetry heard while LCM was down");
+    assert!(
+        raised_before(&ticks, LCM_DOWN, RUN_S + 1.0) > raised_before(&ticks, LCM_DOWN, 12.0),
+        "lcm_down not counted"
+    );
+    // ROS down at 14 s: raised, and cleared again once the new master answers.
+    let (_, off) = report.raised_in(ROS_DOWN, ROS_DOWN_AT, RUN_S, 0.2);
+    assert!(
+        off < RUN_S - 0.2,
+        "ROS still down at the end (the master restarted)"
+    );
+
+    // The MCAP: an independent reader decodes every channel; its /diagnostics carry the
+    // faults, LCM down included (the recorder does not depend on LCM).
+    let mcap_report = record_support::python_read(&mcap_python, &mcap, false);
+    assert!(mcap_report["error"].is_null(), "{mcap_report}");
+    let topics: Vec<String> = mcap_report["channels"]
         .as_array()
         .unwrap()
         .iter()
@@ -159,16 +447,40 @@ for k in sorted(counts):
     ] {
         assert!(topics.iter().any(|x| x == t), "{t} missing from {topics:?}");
     }
-    let messages = report["messages"].as_array().unwrap();
+    let messages = mcap_report["messages"].as_array().unwrap();
     assert!(messages.len() > 1000, "{} messages", messages.len());
     let joint_state = messages
         .iter()
         .find(|m| m["topic"] == "/joint_states")
         .expect("a joint state");
     assert_eq!(joint_state["decoded"]["name"].as_array().unwrap().len(), 6);
+    let recorded_active: Vec<String> = messages
+        .iter()
+        .filter(|m| m["topic"] == "/diagnostics")
+        .flat_map(|m| m["decoded"]["status"].as_array().unwrap().clone())
+        .filter(|s| s["name"] == "faults")
+        .flat_map(|s| s["values"].as_array().unwrap().clone())
+        .filter(|v| v["key"] == "active")
+        .map(|v| v["value"].as_str().unwrap().to_string())
+        .collect();
+    for name in [
+        "link_lost",
+        "estop",
+        "human_lost",
+        "prediction_invalid",
+        "lcm_down",
+        "ros_down",
+    ] {
+        assert!(
+            recorded_active
+                .iter()
+                .any(|a| a.split(',').any(|x| x == name)),
+            "{name} never active in the recorded /diagnostics"
+        );
+    }
 
-    // `serocs replay` republishes the recording to ROS: rostopic sees the joint states again
-    // and the latched static frames.
+    // `serocs replay` republishes the recording to ROS (on the restarted master): rostopic
+    // sees the joint states again and the latched static frames.
     let mut replay = master.command(serocs.to_str().unwrap());
     replay
         .current_dir(workspace_root())
@@ -187,11 +499,73 @@ for k in sorted(counts):
         echoed.contains("joint_1") && echoed.contains("position"),
         "{echoed}"
     );
-    let out = replay.0.wait_with_output_bounded(Duration::from_secs(60));
+    let out = replay.0.wait_with_output_bounded(Duration::from_secs(90));
     assert!(
         out.contains("replayed") && out.contains("(0 skipped"),
         "{out}"
     );
+}
+
+/// The fault counters as heard on LCM and as printed in the session summary.
+struct FaultReport<'a> {
+    ticks: &'a [Tick],
+    summary: std::collections::BTreeMap<String, u64>,
+}
+
+const NAMES: [&str; 10] = [
+    "link_lost",
+    "estop",
+    "human_stale",
+    "human_lost",
+    "prediction_invalid",
+    "deadline_missed",
+    "ssa_fallback",
+    "plan_not_converged",
+    "ros_down",
+    "lcm_down",
+];
+
+impl<'a> FaultReport<'a> {
+    fn new(ticks: &'a [Tick], stdout: &str) -> Self {
+        // `faults raised ["link_lost×2", …]`
+        let line = stdout
+            .lines()
+            .find(|l| l.contains("faults raised"))
+            .expect("the summary lists the faults raised");
+        let list = line.split("faults raised").nth(1).unwrap();
+        let summary = list
+            .split('"')
+            .filter_map(|item| item.split_once('×'))
+            .map(|(name, n)| (name.to_string(), n.parse().unwrap()))
+            .collect();
+        Self { ticks, summary }
+    }
+
+    /// Asserts `bit` rose inside `[from, to)` and stayed on for at least `min_s` there; that
+    /// the fault counter and the session summary counted it. Returns the first and last tick
+    /// it was seen active in the window.
+    fn raised_in(&self, bit: u32, from: f64, to: f64, min_s: f64) -> (f64, f64) {
+        let name = NAMES[bit.trailing_zeros() as usize];
+        let span = active_span(self.ticks, bit, from, to)
+            .unwrap_or_else(|| panic!("{name} never active in [{from}, {to})"));
+        let longest = longest_active(self.ticks, bit, from, to);
+        assert!(
+            longest >= min_s,
+            "{name} active only {longest} s in [{from}, {to})"
+        );
+        let before = raised_before(self.ticks, bit, span.0);
+        let after = raised_before(self.ticks, bit, span.1 + 1e-6);
+        assert!(
+            after > before,
+            "{name}: counter {before} → {after} over {span:?}"
+        );
+        let printed = self.summary.get(name).copied().unwrap_or(0);
+        assert!(
+            printed >= after,
+            "{name}: the summary says {printed}, LCM heard {after}"
+        );
+        span
+    }
 }
 
 trait WaitBounded {

@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use nalgebra::Vector3;
 use serocs_bridge::config::{ControllerMode, Endianness, HumanSource, RunConfig};
+use serocs_bridge::drill::{Capabilities, Drill, DrillTargets, Injection};
 use serocs_bridge::fanuc::client::{FanucClient, FanucClientConfig};
 use serocs_bridge::fanuc::codec::ByteOrder;
 use serocs_bridge::fanuc::joints::JointConversion;
@@ -71,6 +72,10 @@ pub(crate) struct Args {
     /// Print a timing report (tick jitter, latency, CPU per thread) at the end.
     #[arg(long)]
     bench: bool,
+    /// Fault drill `KIND@T[+DUR]`, seconds of session time (repeatable; kinds in
+    /// docs/serocs.toml `[faults]`), e.g. `--inject estop@5+1`.
+    #[arg(long = "inject", value_name = "KIND@T[+DUR]")]
+    inject: Vec<Injection>,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
     #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
     ros_args: Vec<String>,
@@ -161,6 +166,9 @@ fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
     c.cfs.max_iterations = cfg.cfs.max_iterations;
     c.cfs.tolerance = cfg.cfs.tolerance;
     c.replan_distance = cfg.cfs.replan_distance;
+    c.human_stale_after = cfg.faults.human_stale_after_s;
+    c.human_lost_after = cfg.faults.human_lost_after_s;
+    c.state_stale_after = cfg.faults.state_stale_after_s;
     c
 }
 
@@ -276,6 +284,15 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         None
     };
 
+    let caps = Capabilities {
+        simulated_controller: sim.is_some(),
+        lcm: lcm.is_some(),
+    };
+    let mut drill = Drill::new(
+        &[cfg.faults.injections()?, args.inject.clone()].concat(),
+        caps,
+    )?;
+
     // The cell and the human.
     let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
     let sim_human = SimHuman::new(&cfg.human.motions, cfg.human.seed);
@@ -346,6 +363,14 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
             break;
         }
+        drill.tick(
+            t,
+            &DrillTargets {
+                sim: sim.as_ref(),
+                client: &client,
+                lcm: lcm.as_ref(),
+            },
+        );
         let t0 = Instant::now();
         jitter.record(tick.jitter);
 
@@ -418,9 +443,14 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             }
         };
 
+        let human = drill.filter_human(t, human);
+
         let mut external = 0;
         if ros.as_ref().is_some_and(|r| !r.node().master_connected()) {
             external |= fault::ROS_DOWN;
+        }
+        if cfg.lcm.enabled && lcm.as_ref().is_none_or(|l| l.is_down()) {
+            external |= fault::LCM_DOWN;
         }
         let input = CellInput {
             t,
@@ -429,7 +459,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             motion_possible,
             estop,
             link: link_telemetry(&health, state.as_ref()),
-            timing: last_timing,
+            timing: TimingTelemetry {
+                deadline_misses: ticker.misses(),
+                ..last_timing
+            },
             external_faults: external,
         };
         let cmd = cell.step(&input);
@@ -543,6 +576,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             .map(|(name, n)| format!("{name}×{n}"))
             .collect::<Vec<_>>()
     );
+    for line in drill.summary() {
+        println!("  fault drill {line}");
+    }
     if args.bench {
         println!(
             "  tick jitter p50 {:.3} ms p99 {:.3} ms max {:.3} ms; state read → command out (tick compute) p50 {:.3} ms p99 {:.3} ms; state age at read + compute p50 {:.3} ms p99 {:.3} ms",

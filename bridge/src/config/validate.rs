@@ -242,6 +242,25 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     k.positive("record.flush_interval_s", rec.flush_interval_s);
     k.count("record.queue_capacity", rec.queue_capacity, 1, 1 << 20);
 
+    let fl = &c.faults;
+    k.positive("faults.human_stale_after_s", fl.human_stale_after_s);
+    k.positive("faults.human_lost_after_s", fl.human_lost_after_s);
+    if fl.human_lost_after_s < fl.human_stale_after_s {
+        k.fail(
+            "faults.human_lost_after_s",
+            format!(
+                "must be ≥ faults.human_stale_after_s ({}), got {}",
+                fl.human_stale_after_s, fl.human_lost_after_s
+            ),
+        );
+    }
+    k.positive("faults.state_stale_after_s", fl.state_stale_after_s);
+    for (i, spec) in fl.inject.iter().enumerate() {
+        if let Err(e) = spec.parse::<crate::drill::Injection>() {
+            k.fail(format!("faults.inject[{i}]"), e.to_string());
+        }
+    }
+
     k.non_negative("run.duration_s", c.run.duration_s);
     k.0
 }
@@ -252,6 +271,23 @@ mod tests {
 
     fn keys(c: &RunConfig) -> Vec<String> {
         issues(c).into_iter().map(|i| i.key).collect()
+    }
+
+    #[test]
+    fn fault_settings_and_drills_name_their_key() {
+        let mut c = RunConfig::default();
+        c.faults.human_lost_after_s = 0.1;
+        c.faults.inject = vec!["estop@1+1".into(), "meteor@2".into()];
+        let found = issues(&c);
+        assert_eq!(
+            found.iter().map(|i| i.key.as_str()).collect::<Vec<_>>(),
+            vec!["faults.human_lost_after_s", "faults.inject[1]"]
+        );
+        assert!(
+            found[1].message.contains("unknown fault kind `meteor`"),
+            "{:?}",
+            found[1]
+        );
     }
 
     #[test]

@@ -9,6 +9,9 @@
 //! Both connections reconnect forever with a bounded exponential backoff
 //! ([`FanucClientConfig::backoff_min`] doubling up to [`FanucClientConfig::backoff_max`]); the
 //! backoff restarts from the minimum only after a connection that lasted at least a second.
+//!
+//! [`FanucClient::drop_connections`] closes both sockets from this side and holds reconnection
+//! off for a while: the commissioning drill of a cable pull against a real controller.
 
 use std::io::{self, Read, Write};
 use std::net::{Shutdown, SocketAddr, TcpStream};
@@ -88,6 +91,10 @@ struct Shared {
     stop: AtomicBool,
     clear_fault: AtomicBool,
     shutdown: AtomicBool,
+    /// Bumped by [`FanucClient::drop_connections`]; a connection of an older count closes.
+    drops: AtomicU64,
+    /// No reconnection before this (set with `drops`).
+    reconnect_after: Mutex<Option<Instant>>,
     /// The motion link's health and when its last error was recorded.
     motion_health: Mutex<(LinkHealth, Option<Instant>)>,
     state: Mutex<StateShared>,
@@ -196,6 +203,15 @@ impl FanucClient {
         self.wake();
     }
 
+    /// Closes both connections from this side now, as a cable pull would, and does not
+    /// reconnect for `hold_off`; then the usual reconnection (with its backoff) resumes. The
+    /// control loop sees the link lost and the state go stale. Never blocks.
+    pub fn drop_connections(&self, hold_off: Duration) {
+        *lock(&self.shared.reconnect_after) = Some(Instant::now() + hold_off);
+        self.shared.drops.fetch_add(1, Ordering::AcqRel);
+        self.wake();
+    }
+
     /// Sends STOP_TRAJECTORY if connected, closes both connections and joins the threads.
     pub fn shutdown(mut self) {
         self.close();
@@ -242,6 +258,19 @@ fn nap(shared: &Shared, total: Duration) {
     }
 }
 
+/// Waits out a hold-off set by [`FanucClient::drop_connections`].
+fn hold_off(shared: &Shared) {
+    let until = *lock(&shared.reconnect_after);
+    if let Some(until) = until {
+        nap(shared, until.saturating_duration_since(Instant::now()));
+    }
+}
+
+/// Whether [`FanucClient::drop_connections`] was called since `seen` was read.
+fn dropped_since(shared: &Shared, seen: u64) -> bool {
+    shared.drops.load(Ordering::Acquire) != seen
+}
+
 fn connect(addr: SocketAddr, timeout: Duration) -> io::Result<TcpStream> {
     let stream = TcpStream::connect_timeout(&addr, timeout)?;
     // Connecting to a local port nobody listens on can connect the socket to itself (TCP
@@ -277,6 +306,8 @@ fn motion_thread(
         guard.1 = error_at;
     };
     while !shared.shutdown.load(Ordering::Acquire) {
+        hold_off(&shared);
+        let drops = shared.drops.load(Ordering::Acquire);
         let stream = match connect(config.motion_addr, config.connect_timeout) {
             Ok(s) => s,
             Err(e) => {
@@ -311,7 +342,7 @@ fn motion_thread(
             &config,
             &shared,
             &mut link,
-            (&stream, connected_at, generation),
+            (&stream, connected_at, generation, drops),
             &rx,
             &mut out,
             &publish,
@@ -369,7 +400,7 @@ fn run_connection(
     config: &FanucClientConfig,
     shared: &Shared,
     link: &mut MotionLink,
-    (mut stream, connected_at, generation): (&TcpStream, Instant, u64),
+    (mut stream, connected_at, generation, drops): (&TcpStream, Instant, u64, u64),
     rx: &Receiver<Event>,
     out: &mut [u8; MAX_PACKET],
     publish: &dyn Fn(&MotionLink, Option<Instant>),
@@ -410,7 +441,7 @@ fn run_connection(
         if shutting_down {
             return io::ErrorKind::Interrupted;
         }
-        if link.wants_disconnect() {
+        if link.wants_disconnect() || dropped_since(shared, drops) {
             return io::ErrorKind::ConnectionAborted;
         }
         let wait = link
@@ -488,6 +519,8 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
         st.counts = link.counts();
     };
     while !shared.shutdown.load(Ordering::Acquire) {
+        hold_off(&shared);
+        let drops = shared.drops.load(Ordering::Acquire);
         let mut stream = match connect(config.state_addr, config.connect_timeout) {
             Ok(s) => s,
             Err(e) => {
@@ -510,6 +543,9 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
         let closed = loop {
             if shared.shutdown.load(Ordering::Acquire) {
                 break io::ErrorKind::Interrupted;
+            }
+            if dropped_since(&shared, drops) {
+                break io::ErrorKind::ConnectionAborted;
             }
             match stream.read(decoder.space()) {
                 Ok(0) => break io::ErrorKind::UnexpectedEof,

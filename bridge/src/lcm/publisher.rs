@@ -2,13 +2,19 @@
 //! [`DropOldest`] queue and never waits; the thread maps each record to LCM messages, sends them,
 //! and optionally appends them to an `.lcmlog`. When the thread falls behind, the oldest records
 //! are dropped and counted.
+//!
+//! Health: when the socket refuses datagrams (network down, no multicast route, a firewall) the
+//! thread counts each failure, logs the first one of an outage, and raises a shared flag the
+//! control tick reads without blocking ([`LcmPublisher::is_down`]); the flag clears, with a log
+//! line, as soon as a whole record is sent again. Control never waits for LCM.
 
 use std::io;
+use std::net::SocketAddrV4;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use serocs_lcm_types::{EncodeError, LcmType};
 
@@ -87,12 +93,42 @@ pub struct PublisherStats {
     pub errors: u64,
 }
 
-#[derive(Default)]
 struct Counters {
     records: AtomicU64,
     messages: AtomicU64,
     datagrams: AtomicU64,
     errors: AtomicU64,
+    /// Set while sends fail; cleared by the first record sent whole.
+    down: AtomicBool,
+    /// Fault drill: until this many nanoseconds after `epoch`, datagrams go to a destination
+    /// the kernel refuses (0 = no drill).
+    refuse_until_ns: AtomicU64,
+    epoch: Instant,
+}
+
+impl Counters {
+    fn new() -> Self {
+        Self {
+            records: AtomicU64::new(0),
+            messages: AtomicU64::new(0),
+            datagrams: AtomicU64::new(0),
+            errors: AtomicU64::new(0),
+            down: AtomicBool::new(false),
+            refuse_until_ns: AtomicU64::new(0),
+            epoch: Instant::now(),
+        }
+    }
+
+    fn drill_active(&self) -> bool {
+        let until = self.refuse_until_ns.load(Ordering::Acquire);
+        until != 0 && (self.epoch.elapsed().as_nanos() as u64) < until
+    }
+}
+
+/// Where the fault drill sends: port 0 of the group. Linux refuses a UDP datagram to port 0
+/// with `EINVAL` on every machine, routed or loopback-only, so the real send path fails.
+fn refused_destination(group: SocketAddrV4) -> SocketAddrV4 {
+    SocketAddrV4::new(*group.ip(), 0)
 }
 
 /// A running publisher thread for records of type `T`.
@@ -122,7 +158,8 @@ impl<T: Send + 'static> LcmPublisher<T> {
             .map(EventLogWriter::create)
             .transpose()?;
         let queue = DropOldest::new(config.capacity);
-        let counters = Arc::new(Counters::default());
+        let counters = Arc::new(Counters::new());
+        let group = config.url.map(|u| u.group);
         let (q, c) = (queue.clone(), Arc::clone(&counters));
         let thread = std::thread::Builder::new()
             .name("lcm-publisher".into())
@@ -141,14 +178,24 @@ impl<T: Send + 'static> LcmPublisher<T> {
                         c.errors.fetch_add(1, Ordering::Relaxed);
                     }
                     let stamp = now_us();
+                    if let (Some(s), Some(group)) = (sender.as_mut(), group) {
+                        let to = if c.drill_active() {
+                            refused_destination(group)
+                        } else {
+                            group
+                        };
+                        s.set_destination(to);
+                    }
+                    let mut failed = None;
                     for (channel, bytes) in batch.iter() {
                         if let Some(s) = sender.as_mut() {
                             match s.publish(channel, bytes) {
                                 Ok(n) => {
                                     c.datagrams.fetch_add(n as u64, Ordering::Relaxed);
                                 }
-                                Err(_) => {
+                                Err(e) => {
                                     c.errors.fetch_add(1, Ordering::Relaxed);
+                                    failed.get_or_insert(e);
                                     continue;
                                 }
                             }
@@ -160,6 +207,23 @@ impl<T: Send + 'static> LcmPublisher<T> {
                             continue;
                         }
                         c.messages.fetch_add(1, Ordering::Relaxed);
+                    }
+                    match failed {
+                        Some(e) => {
+                            if !c.down.swap(true, Ordering::AcqRel) {
+                                tracing::warn!(
+                                    "LCM down: {e} (control continues; counting failures)"
+                                );
+                            }
+                        }
+                        None => {
+                            if c.down.swap(false, Ordering::AcqRel) {
+                                tracing::info!(
+                                    "LCM up again ({} send errors so far)",
+                                    c.errors.load(Ordering::Relaxed)
+                                );
+                            }
+                        }
                     }
                     c.records.fetch_add(1, Ordering::Relaxed);
                 }
@@ -179,6 +243,21 @@ impl<T: Send + 'static> LcmPublisher<T> {
     /// dropped (counted in [`PublisherStats::queue`]).
     pub fn offer_owned(&self, record: T) {
         self.queue.push(record);
+    }
+
+    /// Whether the last record failed to send (LCM down). Never blocks: one atomic load, so
+    /// the control tick can read it every period.
+    pub fn is_down(&self) -> bool {
+        self.counters.down.load(Ordering::Acquire)
+    }
+
+    /// Fault drill: for `duration` from now every datagram is sent to port 0 of the group,
+    /// which the kernel refuses (`EINVAL`), so the publisher fails through its real send path
+    /// and recovers by itself afterwards. Never blocks.
+    pub fn refuse_sends_for(&self, duration: Duration) {
+        let until = self.counters.epoch.elapsed() + duration;
+        let ns = u64::try_from(until.as_nanos()).unwrap_or(u64::MAX).max(1);
+        self.counters.refuse_until_ns.store(ns, Ordering::Release);
     }
 
     /// The counters.
@@ -229,7 +308,91 @@ fn snapshot<T>(q: &DropOldest<T>, c: &Counters) -> PublisherStats {
 mod tests {
     use super::*;
     use crate::lcm::eventlog::EventLogReader;
+    use crate::lcm::transport::LcmReceiver;
     use serocs_lcm_types::serocs::Vec3;
+    use std::net::Ipv4Addr;
+
+    fn vec3_publisher(url: Option<LcmUrl>) -> LcmPublisher<f64> {
+        let config = PublisherConfig {
+            url,
+            capacity: 4,
+            log_path: None,
+        };
+        LcmPublisher::spawn(
+            config,
+            Box::new(|x: &f64, _: &PublisherStats, b: &mut Batch| {
+                b.push(
+                    "X",
+                    &Vec3 {
+                        x: *x,
+                        y: 0.0,
+                        z: 0.0,
+                    },
+                )
+            }),
+        )
+        .unwrap()
+    }
+
+    /// Offers records every 10 ms until `done` holds, at most 500 times.
+    fn offer_until(
+        p: &LcmPublisher<f64>,
+        mut done: impl FnMut(&LcmPublisher<f64>) -> bool,
+    ) -> bool {
+        for i in 0..500 {
+            p.offer(&f64::from(i));
+            std::thread::sleep(Duration::from_millis(10));
+            if done(p) {
+                return true;
+            }
+        }
+        false
+    }
+
+    #[test]
+    fn a_destination_the_kernel_refuses_marks_lcm_down() {
+        // Port 0 is refused by Linux with EINVAL: every send fails for real.
+        let url = LcmUrl {
+            group: SocketAddrV4::new(Ipv4Addr::new(239, 255, 76, 67), 0),
+            ttl: 0,
+            recv_buf_size: None,
+        };
+        let p = vec3_publisher(Some(url));
+        assert!(!p.is_down());
+        assert!(offer_until(&p, |p| p.is_down()), "never marked down");
+        let stats = p.shutdown().unwrap();
+        assert!(stats.errors > 0);
+        assert_eq!(stats.messages, 0);
+    }
+
+    #[test]
+    fn refused_sends_raise_down_and_it_clears_when_sends_succeed_again() {
+        let url = LcmUrl {
+            group: SocketAddrV4::new(Ipv4Addr::new(239, 255, 76, 67), 7689),
+            ttl: 0,
+            recv_buf_size: None,
+        };
+        let mut rx = LcmReceiver::new(&url).unwrap();
+        let p = vec3_publisher(Some(url));
+        // Healthy: a real receiver hears it.
+        assert!(offer_until(&p, |_| rx
+            .recv_timeout(Duration::from_millis(1))
+            .unwrap()
+            .is_some_and(|m| m.channel == "X")));
+        assert!(!p.is_down());
+        let errors_before = p.stats().errors;
+        p.refuse_sends_for(Duration::from_millis(300));
+        assert!(offer_until(&p, |p| p.is_down()), "never marked down");
+        assert!(p.stats().errors > errors_before);
+        // After the outage the publisher recovers by itself and the receiver hears it again.
+        assert!(offer_until(&p, |p| !p.is_down()), "never recovered");
+        while rx.recv_timeout(Duration::from_millis(1)).unwrap().is_some() {}
+        assert!(offer_until(&p, |_| rx
+            .recv_timeout(Duration::from_millis(1))
+            .unwrap()
+            .is_some()));
+        p.shutdown().unwrap();
+    }
 
     #[test]
     fn logs_every_offered_record_and_counts_drops() {

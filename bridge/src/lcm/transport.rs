@@ -68,6 +68,16 @@ impl LcmSender {
         Ok(n)
     }
 
+    /// Changes where datagrams go (the URL's group by default).
+    pub fn set_destination(&mut self, to: SocketAddrV4) {
+        self.group = to;
+    }
+
+    /// Where datagrams go.
+    pub fn destination(&self) -> SocketAddrV4 {
+        self.group
+    }
+
     /// The local address datagrams come from (what receivers see as the sender).
     pub fn local_addr(&self) -> io::Result<SocketAddr> {
         self.socket.local_addr()
