@@ -458,7 +458,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         .iter()
         .filter(|m| m["topic"] == "/diagnostics")
         .flat_map(|m| m["decoded"]["status"].as_array().unwrap().clone())
-        .filter(|s| s["name"] == "faults")
+        .filter(|s| s["name"] == "serocs: faults")
         .flat_map(|s| s["values"].as_array().unwrap().clone())
         .filter(|v| v["key"] == "active")
         .map(|v| v["value"].as_str().unwrap().to_string())
