@@ -173,8 +173,8 @@ fn longest_active(ticks: &[Tick], bit: u32, from: f64, to: f64) -> f64 {
 fn raised_before(ticks: &[Tick], bit: u32, t: f64) -> u64 {
     ticks
         .iter()
-        .filter(|k| k.t < t && !k.raised.is_empty())
-        .last()
+        .rev()
+        .find(|k| k.t < t && !k.raised.is_empty())
         .map_or(0, |k| k.raised[bit.trailing_zeros() as usize])
 }
 
