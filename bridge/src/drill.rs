@@ -199,6 +199,16 @@ pub struct Capabilities {
     pub lcm: bool,
 }
 
+impl Capabilities {
+    /// What a session with (or without) the simulated controller and LCM offers.
+    pub fn of(simulated_controller: bool, lcm: bool) -> Self {
+        Self {
+            simulated_controller,
+            lcm,
+        }
+    }
+}
+
 /// The components a drill acts on, borrowed for one tick.
 pub struct DrillTargets<'a> {
     /// The embedded simulated controller, when it is the controller.
@@ -207,6 +217,17 @@ pub struct DrillTargets<'a> {
     pub client: &'a FanucClient,
     /// The LCM telemetry publisher, when it runs.
     pub lcm: Option<&'a TelemetryPublisher>,
+}
+
+impl<'a> DrillTargets<'a> {
+    /// The targets of one tick.
+    pub fn new(
+        sim: Option<&'a SimController>,
+        client: &'a FanucClient,
+        lcm: Option<&'a TelemetryPublisher>,
+    ) -> Self {
+        Self { sim, client, lcm }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]

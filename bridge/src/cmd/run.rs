@@ -284,14 +284,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         None
     };
 
-    let caps = Capabilities {
-        simulated_controller: sim.is_some(),
-        lcm: lcm.is_some(),
-    };
-    let mut drill = Drill::new(
-        &[cfg.faults.injections()?, args.inject.clone()].concat(),
-        caps,
-    )?;
+    let injections = [cfg.faults.injections()?, args.inject.clone()].concat();
+    let mut drill = Drill::new(&injections, Capabilities::of(sim.is_some(), lcm.is_some()))?;
 
     // The cell and the human.
     let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
@@ -363,14 +357,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
             break;
         }
-        drill.tick(
-            t,
-            &DrillTargets {
-                sim: sim.as_ref(),
-                client: &client,
-                lcm: lcm.as_ref(),
-            },
-        );
+        drill.tick(t, &DrillTargets::new(sim.as_ref(), &client, lcm.as_ref()));
         let t0 = Instant::now();
         jitter.record(tick.jitter);
 
