@@ -66,6 +66,7 @@ const RUN_S: f64 = 18.0;
 /// Fault bits (serocs_control::telemetry::fault).
 const LINK_LOST: u32 = 1 << 0;
 const ESTOP: u32 = 1 << 1;
+const HUMAN_STALE: u32 = 1 << 2;
 const HUMAN_LOST: u32 = 1 << 3;
 const PREDICTION_INVALID: u32 = 1 << 4;
 const DEADLINE_MISSED: u32 = 1 << 5;
@@ -270,6 +271,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     for d in DRILLS {
         cmd.args(["--inject", d]);
     }
+    let spawned = Instant::now();
     let mut child = lcm_support::Reaper(cmd.spawn().expect("serocs starts"));
     let stdout = {
         let mut out = child.0.stdout.take().unwrap();
@@ -298,6 +300,10 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     let started = started_rx
         .recv_timeout(Duration::from_secs(240))
         .expect("serocs started its control loop within 240 s");
+    eprintln!(
+        "serocs start-up (training, reference run): {:.1} s",
+        (started - spawned).as_secs_f64()
+    );
 
     // ROS down: the master stops mid-run and comes back on the same port.
     let until = started + Duration::from_secs_f64(ROS_DOWN_AT);
@@ -389,7 +395,9 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     let spread = q_spread(&ticks, on + 0.1, off);
     assert!(spread < 2e-3, "the arm moved {spread} rad under e-stop");
     assert_resumed(&ticks, "after the e-stop", off, 7.0);
-    // human-lost@7+1.5: stale, then lost after 1 s: stopped, resumed when tracking returns.
+    // human-lost@7+1.5: stale after 0.25 s (last position, growing margin), then lost after
+    // 1 s: stopped, resumed when tracking returns.
+    report.raised_in(HUMAN_STALE, 7.0, 8.1, 0.5);
     let (on, off) = report.raised_in(HUMAN_LOST, 7.0 + 0.9, 8.5 + 0.3, 0.3);
     let spread = q_spread(&ticks, on + 0.4, off);
     assert!(
@@ -484,7 +492,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     let mut replay = master.command(serocs.to_str().unwrap());
     replay
         .current_dir(workspace_root())
-        .args(["replay", "--speed", "1"])
+        .args(["replay", "--speed", "2"])
         .arg(&mcap)
         .env("RUST_LOG", "warn")
         .stdout(Stdio::piped())
