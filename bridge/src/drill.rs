@@ -561,4 +561,54 @@ mod tests {
         client.shutdown();
         sim.shutdown();
     }
+
+    #[test]
+    fn link_drop_with_a_real_controller_makes_the_client_drop_its_own_sockets() {
+        use crate::fanuc::client::FanucClientConfig;
+        use crate::fanuc::sim::SimConfig;
+        use std::time::Instant;
+        // The simulator stands in for a real controller: the drill may not touch it.
+        let sim = SimController::spawn(SimConfig::ephemeral()).unwrap();
+        let client =
+            FanucClient::connect(FanucClientConfig::new(sim.motion_addr(), sim.state_addr()));
+        let wait = |what: &str, cond: &dyn Fn() -> bool| {
+            let end = Instant::now() + Duration::from_secs(10);
+            while !cond() {
+                assert!(Instant::now() < end, "timed out: {what}");
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        };
+        wait("connected", &|| {
+            let h = client.health();
+            h.motion_connected && h.state_connected
+        });
+        let mut d = Drill::new(
+            &[parse("link-drop@1+1.5").unwrap()],
+            Capabilities::of(false, false),
+        )
+        .unwrap();
+        let targets = DrillTargets::new(None, &client, None);
+        d.tick(0.5, &targets);
+        assert!(client.health().motion_connected);
+        d.tick(1.0, &targets);
+        wait("dropped", &|| {
+            let h = client.health();
+            !h.motion_connected && !h.state_connected
+        });
+        assert_eq!(
+            sim.counters().motion_clients,
+            1,
+            "reconnected inside the hold-off"
+        );
+        wait("reconnected", &|| {
+            client.health().motion_connected && sim.counters().motion_clients == 2
+        });
+        d.tick(2.5, &targets);
+        assert_eq!(
+            d.summary(),
+            vec!["link-drop@1+1.5: injected at 1.000 s, over at 2.500 s"]
+        );
+        client.shutdown();
+        sim.shutdown();
+    }
 }

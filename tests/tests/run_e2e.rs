@@ -323,6 +323,10 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     };
     let stdout = stdout.join().unwrap();
     let stderr = stderr.join().unwrap();
+    eprintln!(
+        "serocs run finished {:.1} s after spawning",
+        spawned.elapsed().as_secs_f64()
+    );
     assert!(
         status.success(),
         "serocs run failed: {status}\n{stdout}\n{stderr}"
@@ -438,7 +442,9 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
 
     // The MCAP: an independent reader decodes every channel; its /diagnostics carry the
     // faults, LCM down included (the recorder does not depend on LCM).
+    let read_at = Instant::now();
     let mcap_report = record_support::python_read(&mcap_python, &mcap, false);
+    eprintln!("MCAP read in {:.1} s", read_at.elapsed().as_secs_f64());
     assert!(mcap_report["error"].is_null(), "{mcap_report}");
     let topics: Vec<String> = mcap_report["channels"]
         .as_array()
