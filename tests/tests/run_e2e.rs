@@ -76,7 +76,7 @@ const HOLDING: u32 = LINK_LOST | ESTOP | HUMAN_LOST;
 
 /// The python subscriber: decodes the faults, command, state and timing of every tick with
 /// lcm-gen's types and writes one line per message to a file; counts every SEROCS_ channel on
-/// stdout. Ends 4 s after the last message (serocs trains its models before it publishes),
+/// stdout. Ends 2.5 s after the last message (serocs trains its models before it publishes),
 /// at most 280 s.
 const SUBSCRIBER: &str = r#"
 import sys, time, lcm
@@ -104,7 +104,7 @@ lc.subscribe("SEROCS_.*", on)
 end = time.time() + 280.0
 while time.time() < end:
     lc.handle_timeout(100)
-    if last[0] is not None and time.time() - last[0] > 4.0:
+    if last[0] is not None and time.time() - last[0] > 2.5:
         break
 with open(out, "w") as f:
     f.write("\n".join(rows) + "\n")
@@ -440,18 +440,23 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         "ROS still down at the end (the master restarted)"
     );
 
-    // The MCAP: an independent reader decodes every channel; its /diagnostics carry the
-    // faults, LCM down included (the recorder does not depend on LCM).
+    // The MCAP: an independent reader checks every CRC and decodes every message; the
+    // recorded /diagnostics carry the faults, LCM down included (the recorder does not depend
+    // on LCM).
     let read_at = Instant::now();
-    let mcap_report = record_support::python_read(&mcap_python, &mcap, false);
+    let out = Command::new(&mcap_python)
+        .arg(workspace_root().join("tests/scripts/mcap_session_summary.py"))
+        .arg(&mcap)
+        .output()
+        .expect("run the python MCAP reader");
+    assert!(
+        out.status.success(),
+        "the python MCAP reader rejected the recording:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     eprintln!("MCAP read in {:.1} s", read_at.elapsed().as_secs_f64());
-    assert!(mcap_report["error"].is_null(), "{mcap_report}");
-    let topics: Vec<String> = mcap_report["channels"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|c| c["topic"].as_str().unwrap().to_string())
-        .collect();
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let topics = summary["topics"].as_object().unwrap();
     for t in [
         "/joint_states",
         "/tf",
@@ -459,23 +464,16 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         "/diagnostics",
         "/serocs/plan_markers",
     ] {
-        assert!(topics.iter().any(|x| x == t), "{t} missing from {topics:?}");
+        assert!(topics.contains_key(t), "{t} missing from {topics:?}");
     }
-    let messages = mcap_report["messages"].as_array().unwrap();
-    assert!(messages.len() > 1000, "{} messages", messages.len());
-    let joint_state = messages
+    let messages: u64 = topics.values().map(|n| n.as_u64().unwrap()).sum();
+    assert!(messages > 1000, "{messages} messages");
+    assert_eq!(summary["joint_names"].as_array().unwrap().len(), 6);
+    let recorded_active: Vec<&str> = summary["fault_actives"]
+        .as_array()
+        .unwrap()
         .iter()
-        .find(|m| m["topic"] == "/joint_states")
-        .expect("a joint state");
-    assert_eq!(joint_state["decoded"]["name"].as_array().unwrap().len(), 6);
-    let recorded_active: Vec<String> = messages
-        .iter()
-        .filter(|m| m["topic"] == "/diagnostics")
-        .flat_map(|m| m["decoded"]["status"].as_array().unwrap().clone())
-        .filter(|s| s["name"] == "serocs: faults")
-        .flat_map(|s| s["values"].as_array().unwrap().clone())
-        .filter(|v| v["key"] == "active")
-        .map(|v| v["value"].as_str().unwrap().to_string())
+        .map(|v| v.as_str().unwrap())
         .collect();
     for name in [
         "link_lost",
@@ -489,7 +487,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
             recorded_active
                 .iter()
                 .any(|a| a.split(',').any(|x| x == name)),
-            "{name} never active in the recorded /diagnostics"
+            "{name} never active in the recorded /diagnostics: {recorded_active:?}"
         );
     }
 
