@@ -262,6 +262,12 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     }
 
     k.non_negative("run.duration_s", c.run.duration_s);
+    k.count(
+        "run.realtime_priority",
+        usize::from(c.run.realtime_priority),
+        0,
+        usize::from(crate::rt::realtime::MAX_PRIORITY),
+    );
     k.0
 }
 
