@@ -76,10 +76,10 @@ const HOLDING: u32 = LINK_LOST | ESTOP | HUMAN_LOST;
 
 /// The python subscriber: decodes the faults, command, state and timing of every tick with
 /// lcm-gen's types and writes one line per message to a file; counts every SEROCS_ channel on
-/// stdout. Ends 2.5 s after the last message (serocs trains its models before it publishes),
-/// at most 280 s.
+/// stdout. Runs until its stdin closes (the test closes it once serocs has exited), then
+/// handles what is still queued; at most 280 s.
 const SUBSCRIBER: &str = r#"
-import sys, time, lcm
+import select, sys, time, lcm
 from serocs import faults_t, robot_command_t, robot_state_t, timing_t
 url, out = sys.argv[1], sys.argv[2]
 counts, rows, last = {}, [], [None]
@@ -104,8 +104,11 @@ lc.subscribe("SEROCS_.*", on)
 end = time.time() + 280.0
 while time.time() < end:
     lc.handle_timeout(100)
-    if last[0] is not None and time.time() - last[0] > 2.5:
+    ready, _, _ = select.select([sys.stdin], [], [], 0)
+    if ready and not sys.stdin.read(1):
         break
+while lc.handle_timeout(200) > 0:
+    pass
 with open(out, "w") as f:
     f.write("\n".join(rows) + "\n")
 for k in sorted(counts):
@@ -236,15 +239,24 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("session.mcap");
     let rows_path = dir.path().join("ticks.txt");
-    let url = lcm_support::url(7695);
+    // A port of this run's own: copies of this test in other checkouts on the machine must
+    // not be heard (TTL 0 multicast is shared by every process on the host).
+    let url = lcm_support::url(20_000 + (std::process::id() % 20_000) as u16);
     let pydir = lcm_support::gen_python(dir.path());
 
-    let mut sub = lcm_support::Reaper(lcm_support::spawn_python(
-        &lcm_python,
-        &pydir,
-        SUBSCRIBER,
-        &[&url, rows_path.to_str().unwrap()],
-    ));
+    let mut sub = lcm_support::Reaper(
+        Command::new(&lcm_python)
+            .arg("-u")
+            .arg("-c")
+            .arg(SUBSCRIBER)
+            .args([url.as_str(), rows_path.to_str().unwrap()])
+            .env("PYTHONPATH", &pydir)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("python lcm subscriber starts"),
+    );
     std::thread::sleep(Duration::from_millis(500));
 
     let mut cmd = Command::new(&serocs);
@@ -350,6 +362,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
     assert!(stderr.contains("LCM down: "), "{stderr}");
 
     // The LCM subscriber heard every telemetry channel.
+    drop(sub.0.stdin.take());
     let sub_out = sub.0.wait_with_output_bounded(Duration::from_secs(60));
     for channel in [
         "SEROCS_HUMAN",
@@ -370,7 +383,13 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         assert!(n > 100, "{channel}: {n} messages\n{sub_out}");
     }
     let ticks = parse_ticks(&std::fs::read_to_string(&rows_path).unwrap());
-    assert!(ticks.len() > 1000, "{} ticks heard", ticks.len());
+    assert!(
+        ticks.len() > 1000,
+        "{} ticks heard, t {:?} … {:?}\n{sub_out}\n{stderr}",
+        ticks.len(),
+        ticks.first().map(|k| k.t),
+        ticks.last().map(|k| k.t)
+    );
     let report = FaultReport::new(&ticks, &stdout);
 
     // While the link, the e-stop or the human is lost the command is a hold: zero velocity.
