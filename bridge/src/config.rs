@@ -394,7 +394,7 @@ pub struct FaultsConfig {
     /// A robot state older than this is stale: the robot holds until a fresh one, s, > 0.
     /// Default 0.1.
     pub state_stale_after_s: f64,
-    /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see `serocs::drill`).
+    /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see docs/faults.md).
     /// Default none.
     pub inject: Vec<String>,
 }

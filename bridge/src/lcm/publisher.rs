@@ -368,7 +368,11 @@ mod tests {
     #[test]
     fn refused_sends_raise_down_and_it_clears_when_sends_succeed_again() {
         let url = LcmUrl {
-            group: SocketAddrV4::new(Ipv4Addr::new(239, 255, 76, 67), 7689),
+            // A port of this process's own: TTL 0 multicast is shared by the whole host.
+            group: SocketAddrV4::new(
+                Ipv4Addr::new(239, 255, 76, 67),
+                20_000 + (std::process::id() % 20_000) as u16,
+            ),
             ttl: 0,
             recv_buf_size: None,
         };
