@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context as _;
 use nalgebra::Vector3;
 use serocs_bridge::config::{ControllerMode, Endianness, HumanSource, RunConfig};
+use serocs_bridge::drill::{Capabilities, Drill, DrillTargets, Injection};
 use serocs_bridge::fanuc::client::{FanucClient, FanucClientConfig};
 use serocs_bridge::fanuc::codec::ByteOrder;
 use serocs_bridge::fanuc::joints::JointConversion;
@@ -74,6 +75,10 @@ pub(crate) struct Args {
     /// Print a timing report (tick jitter, latency, CPU per thread) at the end.
     #[arg(long)]
     bench: bool,
+    /// Fault drill `KIND@T[+DUR]`, seconds of session time (repeatable; kinds in
+    /// docs/serocs.toml `[faults]`), e.g. `--inject estop@5+1`.
+    #[arg(long = "inject", value_name = "KIND@T[+DUR]")]
+    inject: Vec<Injection>,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
     #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
     ros_args: Vec<String>,
@@ -118,6 +123,9 @@ fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
     c.replan_distance = cfg.cfs.replan_distance;
     // Replans run on the planner thread: a solve is several periods at 250 Hz.
     c.plan_in_tick = false;
+    c.human_stale_after = cfg.faults.human_stale_after_s;
+    c.human_lost_after = cfg.faults.human_lost_after_s;
+    c.state_stale_after = cfg.faults.state_stale_after_s;
     c
 }
 
@@ -232,6 +240,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         None
     };
 
+    let injections = [cfg.faults.injections()?, args.inject.clone()].concat();
+    let mut drill = Drill::new(&injections, Capabilities::of(sim.is_some(), lcm.is_some()))?;
+
     // The cell, its planner thread and the human.
     let mut cell = Cell::new(model.clone(), &workcell, &trained, cell_cfg.clone())?;
     let planner = PlannerThread::spawn(CfsPlanner::new(
@@ -305,6 +316,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
             break;
         }
+        drill.tick(t, &DrillTargets::new(sim.as_ref(), &client, lcm.as_ref()));
         let t0 = Instant::now();
         let on_deadline = tick.trigger == Trigger::Deadline;
         if on_deadline {
@@ -355,9 +367,14 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         // The human.
         let human = human_feed.poll(t);
 
+        let human = drill.filter_human(t, human);
+
         let mut external = 0;
         if ros.as_ref().is_some_and(|r| !r.node().master_connected()) {
             external |= fault::ROS_DOWN;
+        }
+        if cfg.lcm.enabled && lcm.as_ref().is_none_or(|l| l.is_down()) {
+            external |= fault::LCM_DOWN;
         }
         let input = CellInput {
             t,
@@ -366,7 +383,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             motion_possible,
             estop,
             link: link_telemetry(&health, state.as_ref()),
-            timing: last_timing,
+            timing: TimingTelemetry {
+                deadline_misses: ticker.misses(),
+                ..last_timing
+            },
             external_faults: external,
         };
         if let Some(reply) = planner.try_reply() {
@@ -495,6 +515,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             .map(|(name, n)| format!("{name}×{n}"))
             .collect::<Vec<_>>()
     );
+    for line in drill.summary() {
+        println!("  fault drill {line}");
+    }
     if args.bench {
         let wire = client.state_to_wire();
         println!(
