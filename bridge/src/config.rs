@@ -278,9 +278,14 @@ pub struct CfsConfig {
     /// Convergence: stop when the plan moves less than this (rad, RMS per point), > 0.
     /// Default 0.001.
     pub tolerance: f64,
-    /// Re-plan when the predicted human moved more than this since the last plan, m, > 0.
-    /// Default 0.05.
+    /// Re-plan when the human–robot distance falls below this, m, > 0 (the paper's rule; a
+    /// new goal always re-plans). Default 0.35.
     pub replan_distance: f64,
+    /// Least time between distance-triggered re-plans, s, > 0. Default 0.5.
+    pub replan_interval: f64,
+    /// Solve re-plans inside the control tick, as the study does, instead of on the planner
+    /// thread. Only for comparisons: a solve takes several 250 Hz periods. Default false.
+    pub in_tick: bool,
 }
 
 impl Default for CfsConfig {
@@ -290,7 +295,9 @@ impl Default for CfsConfig {
             dt: 0.1,
             max_iterations: 10,
             tolerance: 1e-3,
-            replan_distance: 0.05,
+            replan_distance: 0.35,
+            replan_interval: 0.5,
+            in_tick: false,
         }
     }
 }

@@ -121,8 +121,9 @@ fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
     c.cfs.max_iterations = cfg.cfs.max_iterations;
     c.cfs.tolerance = cfg.cfs.tolerance;
     c.replan_distance = cfg.cfs.replan_distance;
-    // Replans run on the planner thread: a solve is several periods at 250 Hz.
-    c.plan_in_tick = false;
+    c.replan_interval = cfg.cfs.replan_interval;
+    // Replans run on the planner thread unless asked: a solve is several periods at 250 Hz.
+    c.plan_in_tick = cfg.cfs.in_tick;
     c.human_stale_after = cfg.faults.human_stale_after_s;
     c.human_lost_after = cfg.faults.human_lost_after_s;
     c.state_stale_after = cfg.faults.state_stale_after_s;
@@ -665,5 +666,24 @@ fn start_ros(
             tracing::warn!("ROS 1 node not started: {e}");
             None
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_defaults_mean_what_the_cell_defaults_mean() {
+        // A key that maps onto a cell field of another meaning shows up as a changed default.
+        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
+        let cell = CellConfig::default();
+        assert_eq!(c.replan_distance, cell.replan_distance);
+        assert_eq!(c.replan_interval, cell.replan_interval);
+        assert_eq!(c.human_stale_after, cell.human_stale_after);
+        assert_eq!(c.human_lost_after, cell.human_lost_after);
+        assert_eq!(c.state_stale_after, cell.state_stale_after);
+        assert_eq!(c.cfs.horizon, RunConfig::default().cfs.horizon);
+        assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
     }
 }

@@ -202,6 +202,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     k.count("cfs.max_iterations", f.max_iterations, 1, 1000);
     k.positive("cfs.tolerance", f.tolerance);
     k.positive("cfs.replan_distance", f.replan_distance);
+    k.positive("cfs.replan_interval", f.replan_interval);
 
     let r = &c.rates;
     k.positive("rates.control_hz", r.control_hz);
