@@ -544,7 +544,11 @@ impl Cell {
         // 3. T3 long term: replan on a new goal or a close human.
         let last_min = self.telemetry.safety.min_distance;
         let mut replanned = std::mem::take(&mut self.reply_taken);
-        let replan_now = self.trigger.should_replan(t, &goal, last_min);
+        // A plan that ran out short of its goal is replanned, else the arm would wait there.
+        let spent =
+            t >= self.cfs.current().end_time() && (q - goal).amax() > self.cfg.goal_tolerance;
+        let replan_now = self.trigger.should_replan(t, &goal, last_min)
+            || (spent && self.trigger.should_retry_spent_plan(t));
         if replan_now && !self.cfg.plan_in_tick {
             // Planned elsewhere: the plan in force is tracked until the reply comes.
             self.requests_issued += 1;

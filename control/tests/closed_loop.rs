@@ -470,6 +470,39 @@ fn stale_or_duplicate_plan_replies_are_dropped_and_counted() {
 }
 
 #[test]
+fn a_plan_spent_short_of_its_goal_is_replanned_and_the_task_goes_on() {
+    // A human stands on the way to the Disk for longer than a plan's horizon, then leaves:
+    // the arm must not wait for ever at the end of the plan that stopped short of the goal.
+    let mut c = cell(PredictorKind::NoPrediction);
+    let dt = c.config().period;
+    let horizon_s = c.config().cfs.horizon as f64 * c.config().cfs.dt;
+    let blocking = Vector3::new(0.55, 0.3, 0.25);
+    let mut q = fixture().workcell.task.idle.q;
+    let leave_at = 2.0 * horizon_s;
+    let mut reached = None;
+    for k in 0..((leave_at + 8.0) / dt) as usize {
+        let t = k as f64 * dt;
+        let wrist = if t < leave_at { blocking } else { far_wrist() };
+        let cmd = c.step(&CellInput::at(t, state(q), obs(t, wrist)));
+        q = cmd.q;
+        if c.telemetry().robot.task_phase >= 2 {
+            reached = Some(t);
+            break;
+        }
+    }
+    let reached = reached.unwrap_or_else(|| {
+        panic!(
+            "the Disk was never reached after the human left at {leave_at} s: {} replans",
+            c.telemetry().plan.replans
+        )
+    });
+    assert!(
+        reached > leave_at,
+        "the human should have blocked the way: {reached}"
+    );
+}
+
+#[test]
 fn bad_cell_parameters_name_the_key() {
     let f = fixture();
     let cfg = CellConfig {

@@ -761,6 +761,18 @@ impl ReplanTrigger {
             false
         }
     }
+
+    /// Whether to replan at `t` because the plan in force ran out before its goal was reached
+    /// (a human blocked the way for the whole horizon): yes at most once per `min_interval`,
+    /// so the arm does not wait at the end of a spent plan for ever. Records the replan.
+    pub fn should_retry_spent_plan(&mut self, t: f64) -> bool {
+        if self.last_time.is_none_or(|lt| t - lt >= self.min_interval) {
+            self.last_time = Some(t);
+            true
+        } else {
+            false
+        }
+    }
 }
 
 #[cfg(test)]
