@@ -20,6 +20,10 @@ use std::process::{Command, Stdio};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use serocs_control::telemetry::fault::{
+    DEADLINE_MISSED, ESTOP, HUMAN_LOST, HUMAN_STALE, LCM_DOWN, LINK_LOST, NAMES,
+    PREDICTION_INVALID, ROS_DOWN,
+};
 use serocs_tests::{serocs_binary, workspace_root};
 
 /// Session seconds of the drills (`KIND@T+DUR`) and of the ROS master outage.
@@ -34,15 +38,6 @@ const DRILLS: [&str; 6] = [
 const ROS_DOWN_AT: f64 = 14.0;
 const RUN_S: f64 = 18.0;
 
-/// Fault bits (serocs_control::telemetry::fault).
-const LINK_LOST: u32 = 1 << 0;
-const ESTOP: u32 = 1 << 1;
-const HUMAN_STALE: u32 = 1 << 2;
-const HUMAN_LOST: u32 = 1 << 3;
-const PREDICTION_INVALID: u32 = 1 << 4;
-const DEADLINE_MISSED: u32 = 1 << 5;
-const ROS_DOWN: u32 = 1 << 8;
-const LCM_DOWN: u32 = 1 << 9;
 const HOLDING: u32 = LINK_LOST | ESTOP | HUMAN_LOST;
 
 /// The python subscriber: decodes the faults, command, state and timing of every tick with
@@ -515,19 +510,6 @@ struct FaultReport<'a> {
     ticks: &'a [Tick],
     summary: std::collections::BTreeMap<String, u64>,
 }
-
-const NAMES: [&str; 10] = [
-    "link_lost",
-    "estop",
-    "human_stale",
-    "human_lost",
-    "prediction_invalid",
-    "deadline_missed",
-    "ssa_fallback",
-    "plan_not_converged",
-    "ros_down",
-    "lcm_down",
-];
 
 impl<'a> FaultReport<'a> {
     fn new(ticks: &'a [Tick], stdout: &str) -> Self {
