@@ -7,6 +7,8 @@
 
 use thiserror::Error;
 
+use crate::cursor::Cursor;
+
 /// The deepest struct nesting [`Reader`] follows (guards self-recursive types against stack
 /// exhaustion by a crafted message).
 pub const MAX_NESTING_DEPTH: u32 = 64;
@@ -257,8 +259,7 @@ impl<'a> Writer<'a> {
 /// Reads big-endian LCM values from a byte slice, bounds-checked.
 #[derive(Debug, Clone)]
 pub struct Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
+    cur: Cursor<'a>,
     depth: u32,
 }
 
@@ -266,7 +267,7 @@ macro_rules! read_be {
     ($name:ident, $t:ty, $n:expr, $doc:expr) => {
         #[doc = $doc]
         pub fn $name(&mut self, field: &'static str) -> Result<$t, DecodeError> {
-            let b = self.take(field, $n)?;
+            let b = self.cur.take(field, $n)?;
             let mut a = [0u8; $n];
             a.copy_from_slice(b);
             Ok(<$t>::from_be_bytes(a))
@@ -280,11 +281,11 @@ macro_rules! read_be_array {
         pub fn $vec(&mut self, field: &'static str, n: usize) -> Result<Vec<$t>, DecodeError> {
             let bytes = n.checked_mul($n).ok_or(DecodeError::AbsurdLength {
                 field,
-                offset: self.pos,
+                offset: self.cur.position(),
                 len: n as i64,
                 have: self.remaining(),
             })?;
-            let b = self.take(field, bytes)?;
+            let b = self.cur.take(field, bytes)?;
             Ok(b.chunks_exact($n)
                 .map(|c| {
                     let mut a = [0u8; $n];
@@ -299,7 +300,7 @@ macro_rules! read_be_array {
             &mut self,
             field: &'static str,
         ) -> Result<[$t; N], DecodeError> {
-            let b = self.take(field, N * $n)?;
+            let b = self.cur.take(field, N * $n)?;
             let mut out = [<$t>::default(); N];
             for (o, c) in out.iter_mut().zip(b.chunks_exact($n)) {
                 let mut a = [0u8; $n];
@@ -315,34 +316,19 @@ impl<'a> Reader<'a> {
     /// A reader over `buf`, starting at its first byte.
     pub fn new(buf: &'a [u8]) -> Self {
         Self {
-            buf,
-            pos: 0,
+            cur: Cursor::new(buf),
             depth: 0,
         }
     }
 
     /// Bytes consumed so far.
     pub fn position(&self) -> usize {
-        self.pos
+        self.cur.position()
     }
 
     /// Bytes not yet consumed.
     pub fn remaining(&self) -> usize {
-        self.buf.len() - self.pos
-    }
-
-    fn take(&mut self, field: &'static str, n: usize) -> Result<&'a [u8], DecodeError> {
-        if self.remaining() < n {
-            return Err(DecodeError::Truncated {
-                field,
-                offset: self.pos,
-                need: n,
-                have: self.remaining(),
-            });
-        }
-        let s = &self.buf[self.pos..self.pos + n];
-        self.pos += n;
-        Ok(s)
+        self.cur.remaining()
     }
 
     read_be!(i8, i8, 1, "Reads an `int8_t`.");
@@ -387,7 +373,7 @@ impl<'a> Reader<'a> {
 
     /// Reads a `string`, requiring the NUL terminator and UTF-8.
     pub fn string(&mut self, field: &'static str) -> Result<String, DecodeError> {
-        let offset = self.pos;
+        let offset = self.cur.position();
         let len = self.i32(field)?;
         if len <= 0 {
             return Err(DecodeError::BadString {
@@ -405,7 +391,7 @@ impl<'a> Reader<'a> {
                 have: self.remaining(),
             });
         }
-        let bytes = self.take(field, len)?;
+        let bytes = self.cur.take(field, len)?;
         let (text, nul) = bytes.split_at(len - 1);
         if nul != [0] {
             return Err(DecodeError::BadString {
@@ -437,32 +423,7 @@ impl<'a> Reader<'a> {
         len: i64,
         min_element_size: usize,
     ) -> Result<usize, DecodeError> {
-        let offset = self.pos;
-        if len < 0 {
-            return Err(DecodeError::NegativeLength { field, offset, len });
-        }
-        let n = usize::try_from(len).map_err(|_| DecodeError::AbsurdLength {
-            field,
-            offset,
-            len,
-            have: self.remaining(),
-        })?;
-        let fits = if min_element_size == 0 {
-            n <= MAX_EMPTY_ELEMENTS.max(self.remaining())
-        } else {
-            n.checked_mul(min_element_size)
-                .is_some_and(|b| b <= self.remaining())
-        };
-        if fits {
-            Ok(n)
-        } else {
-            Err(DecodeError::AbsurdLength {
-                field,
-                offset,
-                len,
-                have: self.remaining(),
-            })
-        }
+        self.cur.array_len(field, len, min_element_size)
     }
 
     /// Decodes a nested struct with `f`, counting the nesting depth.
@@ -474,7 +435,7 @@ impl<'a> Reader<'a> {
         if self.depth >= MAX_NESTING_DEPTH {
             return Err(DecodeError::TooDeep {
                 field,
-                offset: self.pos,
+                offset: self.cur.position(),
             });
         }
         self.depth += 1;

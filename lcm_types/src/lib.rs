@@ -18,6 +18,7 @@
 extern crate self as serocs_lcm_types;
 
 pub mod codec;
+mod cursor;
 pub mod message;
 pub mod ros1;
 

@@ -12,6 +12,7 @@
 //! the bytes left before allocating, typed errors naming field and offset.
 
 use crate::codec::{DecodeError, EncodeError};
+use crate::cursor::Cursor;
 use crate::message::LcmType;
 
 /// An LCM type with a ROS 1 form.
@@ -132,15 +133,14 @@ impl<'a> Ros1Writer<'a> {
 /// Reads ROS 1 (little-endian) primitives from a byte slice, bounds-checked.
 #[derive(Debug, Clone)]
 pub struct Ros1Reader<'a> {
-    buf: &'a [u8],
-    pos: usize,
+    cur: Cursor<'a>,
 }
 
 macro_rules! read_le {
     ($($name:ident: $t:ty = $n:expr),*) => {$(
         #[doc = concat!("Reads a `", stringify!($t), "`.")]
         pub fn $name(&mut self, field: &'static str) -> Result<$t, DecodeError> {
-            let b = self.take(field, $n)?;
+            let b = self.cur.take(field, $n)?;
             let mut a = [0u8; $n];
             a.copy_from_slice(b);
             Ok(<$t>::from_le_bytes(a))
@@ -151,31 +151,19 @@ macro_rules! read_le {
 impl<'a> Ros1Reader<'a> {
     /// Reads from the start of `buf`.
     pub fn new(buf: &'a [u8]) -> Self {
-        Self { buf, pos: 0 }
+        Self {
+            cur: Cursor::new(buf),
+        }
     }
 
     /// Bytes consumed so far.
     pub fn position(&self) -> usize {
-        self.pos
+        self.cur.position()
     }
 
     /// Bytes not yet read.
     pub fn remaining(&self) -> usize {
-        self.buf.len() - self.pos
-    }
-
-    fn take(&mut self, field: &'static str, n: usize) -> Result<&'a [u8], DecodeError> {
-        if self.remaining() < n {
-            return Err(DecodeError::Truncated {
-                field,
-                offset: self.pos,
-                need: n,
-                have: self.remaining(),
-            });
-        }
-        let s = &self.buf[self.pos..self.pos + n];
-        self.pos += n;
-        Ok(s)
+        self.cur.remaining()
     }
 
     read_le!(i8: i8 = 1, i16: i16 = 2, i32: i32 = 4, i64: i64 = 8, f32: f32 = 4, f64: f64 = 8, u8: u8 = 1, u32: u32 = 4);
@@ -188,7 +176,7 @@ impl<'a> Ros1Reader<'a> {
     /// Reads a string: u32 byte length, then UTF-8 bytes without a NUL (LCM strings cannot
     /// hold one).
     pub fn string(&mut self, field: &'static str) -> Result<String, DecodeError> {
-        let offset = self.pos;
+        let offset = self.cur.position();
         let len = self.u32(field)? as usize;
         if len > self.remaining() {
             return Err(DecodeError::AbsurdLength {
@@ -198,7 +186,7 @@ impl<'a> Ros1Reader<'a> {
                 have: self.remaining(),
             });
         }
-        let bytes = self.take(field, len)?;
+        let bytes = self.cur.take(field, len)?;
         if bytes.contains(&0) {
             return Err(DecodeError::BadString {
                 field,
@@ -217,7 +205,7 @@ impl<'a> Ros1Reader<'a> {
     pub fn dim(&self, field: &'static str, len: i64) -> Result<usize, DecodeError> {
         usize::try_from(len).map_err(|_| DecodeError::NegativeLength {
             field,
-            offset: self.pos,
+            offset: self.cur.position(),
             len,
         })
     }
@@ -226,7 +214,7 @@ impl<'a> Ros1Reader<'a> {
     pub fn product(&self, field: &'static str, a: usize, b: usize) -> Result<usize, DecodeError> {
         a.checked_mul(b).ok_or(DecodeError::AbsurdLength {
             field,
-            offset: self.pos,
+            offset: self.cur.position(),
             len: i64::MAX,
             have: self.remaining(),
         })
@@ -239,7 +227,7 @@ impl<'a> Ros1Reader<'a> {
         field: &'static str,
         expected: usize,
     ) -> Result<(), DecodeError> {
-        let offset = self.pos;
+        let offset = self.cur.position();
         let count = self.u32(field)?;
         if count as usize == expected {
             Ok(())
@@ -261,23 +249,6 @@ impl<'a> Ros1Reader<'a> {
         len: i64,
         min_element_size: usize,
     ) -> Result<usize, DecodeError> {
-        let offset = self.pos;
-        let n = self.dim(field, len)?;
-        let fits = if min_element_size == 0 {
-            n <= crate::codec::MAX_EMPTY_ELEMENTS.max(self.remaining())
-        } else {
-            n.checked_mul(min_element_size)
-                .is_some_and(|b| b <= self.remaining())
-        };
-        if fits {
-            Ok(n)
-        } else {
-            Err(DecodeError::AbsurdLength {
-                field,
-                offset,
-                len,
-                have: self.remaining(),
-            })
-        }
+        self.cur.array_len(field, len, min_element_size)
     }
 }
