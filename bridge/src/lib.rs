@@ -20,3 +20,4 @@ pub mod report;
 pub mod ros1;
 pub mod rt;
 pub mod shutdown;
+mod sync;

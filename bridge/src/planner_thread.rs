@@ -9,7 +9,7 @@
 //! one).
 
 use std::io;
-use std::sync::{Arc, Condvar, Mutex, MutexGuard};
+use std::sync::{Arc, Condvar, Mutex};
 use std::thread::{self, JoinHandle};
 use std::time::Instant;
 
@@ -17,6 +17,7 @@ use serocs_control::cfs::CfsPlanner;
 use serocs_control::replan::{self, PlanReply, PlanRequest};
 
 use crate::rt::stats::Histogram;
+use crate::sync::lock;
 
 /// What the planner thread did.
 #[derive(Debug, Clone, Default)]
@@ -126,11 +127,6 @@ impl Drop for PlannerThread {
     fn drop(&mut self) {
         self.stop();
     }
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    // A panic in a solve must not take the control loop down with it.
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 #[cfg(test)]

@@ -8,6 +8,7 @@
 //! [`DropOldest::push`] never blocks on the consumer and never allocates: it takes a mutex held
 //! only for a `VecDeque` push/pop by either side (no I/O, no allocation under the lock).
 
+use crate::sync::lock;
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -131,11 +132,6 @@ impl<T> DropOldest<T> {
             capacity: self.capacity,
         }
     }
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    // A panic on another thread must not take the control loop down with it.
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 #[cfg(test)]

@@ -17,11 +17,12 @@ use std::io::{self, Read, Write};
 use std::net::{Shutdown, SocketAddr, TcpStream};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender, TrySendError};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
 use crate::rt::stats::Histogram;
+use crate::sync::lock;
 
 use super::codec::{ByteOrder, DecodeError, MAX_PACKET, encode};
 use super::health::{LinkError, LinkHealth, Port};
@@ -285,11 +286,6 @@ impl Drop for FanucClient {
     fn drop(&mut self) {
         self.close();
     }
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    // A panic on another thread must not take the control loop down with it.
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// Sleeps up to `total`, waking early on shutdown.

@@ -13,6 +13,7 @@ use super::publisher::{self, PubTopic, Publisher};
 use super::slave;
 use super::subscriber::{LinkContext, SubTopic, Subscriber};
 use super::xmlrpc::Value;
+use crate::sync::lock;
 use serocs_ros1_msgs::{RosMessage, Time, rosgraph_msgs, std_msgs};
 use std::collections::BTreeMap;
 use std::marker::PhantomData;
@@ -142,10 +143,6 @@ pub(crate) struct Inner {
     master_up: AtomicBool,
     next_id: Arc<AtomicU32>,
     wake: (Mutex<bool>, std::sync::Condvar),
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 impl Inner {

@@ -10,6 +10,7 @@
 
 use super::header::Header;
 use crate::queue::DropOldest;
+use crate::sync::lock;
 use serocs_ros1_msgs::RosMessage;
 use std::io::Write;
 use std::marker::PhantomData;
@@ -57,10 +58,6 @@ pub(crate) struct PubTopic {
     links: Mutex<Links>,
     published: AtomicU64,
     dropped_closed: AtomicU64,
-}
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
 impl PubTopic {

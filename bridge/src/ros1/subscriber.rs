@@ -10,6 +10,7 @@ use super::header::Header;
 use super::rpc;
 use super::xmlrpc::Value;
 use crate::queue::{DropOldest, QueueStats};
+use crate::sync::lock;
 use serocs_ros1_msgs::RosMessage;
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -25,10 +26,6 @@ pub const MAX_LINKS_PER_TOPIC: usize = 32;
 pub const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(3);
 /// Longest wait between two reconnection attempts.
 pub const MAX_BACKOFF: Duration = Duration::from_secs(2);
-
-fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
-}
 
 /// One link to one publisher.
 pub(crate) struct SubLink {

@@ -37,6 +37,7 @@ use super::health::Port;
 use super::joints::JointConversion;
 use super::message::RobotStatus;
 
+use crate::sync::lock;
 use world::World;
 
 /// Settings of the simulated controller.
@@ -150,10 +151,6 @@ impl SimShared {
     fn stopping(&self) -> bool {
         self.shutdown.load(Ordering::Acquire)
     }
-}
-
-fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
-    m.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// A running simulated controller. Dropping it (or [`shutdown`](Self::shutdown)) closes
