@@ -23,6 +23,8 @@
 //! - [`sim`]: the simulated human and the Kinect-like tracker of the study.
 //! - [`metrics`]: safety (eq. 11) and efficiency (eq. 12) of a trial.
 //! - [`cell`]: the closed-loop step: filter, predict, plan, project, command, telemetry.
+//! - [`session`]: the session core `serocs run` and the study share: the cell, the link view,
+//!   the human-input gate, the replan hand-off and the session metrics, one `tick`.
 //! - [`replan`]: CFS replans handed out of the tick and back, for planning off the real-time thread.
 //! - [`study`]: one trial of the closed-loop study in simulation.
 //! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
@@ -36,6 +38,7 @@ pub mod motion;
 pub mod predict;
 pub mod replan;
 pub mod robot;
+pub mod session;
 pub mod sim;
 pub mod ssa;
 pub mod study;

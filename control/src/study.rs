@@ -1,16 +1,21 @@
-//! The closed-loop study of §IV in simulation: one trial is the [`Cell`] driving the simulated
-//! arm ([`crate::motion`]) next to a simulated human seen through a Kinect-like tracker
-//! ([`crate::sim`]), scored with the metrics of §IV-E ([`crate::metrics`]).
+//! The closed-loop study of §IV in simulation: one trial is the [`Session`] — the same
+//! `tick` `serocs run` drives — driving the simulated arm ([`crate::motion`]) behind a model of
+//! the controller link ([`crate::sim::controller_link`]) next to a simulated human seen through
+//! a Kinect-like tracker ([`crate::sim`]), scored with the metrics of §IV-E
+//! ([`crate::metrics`]), with replans in the tick or on a modelled planner thread
+//! ([`PlannerMode`]).
 //!
 //! A trial is a pure function of its [`TrialSpec`] (seed included) and the [`StudyConfig`]:
 //! the same inputs give bit-identical metrics, whatever the thread or the machine.
 //!
 //! What the loop models, per control tick of period `dt`:
 //! - the tracker delivers an observation when one has arrived (20 Hz, noise, latency);
-//! - the controller reports its state every `state_period` (the simulated FANUC controller
-//!   sends JOINT_POSITION about every 24 ms), so the measured state has a realistic age;
-//! - the cell's setpoint goes to the controller when it takes the next point (one point in
-//!   flight, [`JointMotion::ready_for_next`]); a newer setpoint replaces one not yet taken;
+//! - the controller reports its state every `link.state_period` (the simulated FANUC
+//!   controller sends JOINT_POSITION about every 24 ms), so the measured state has a realistic
+//!   age, plus the link's transport latency;
+//! - the session's setpoint goes to the controller when it takes the next point (one point in
+//!   flight, [`crate::motion::JointMotion::ready_for_next`], and with [`StudyConfig::as_run`]
+//!   the acknowledgement pacing and one-slot mailbox of the FANUC client);
 //! - the arm moves by the shared motion model;
 //! - the metrics use the *true* human and robot, not what the cell saw.
 //!
@@ -24,15 +29,34 @@
 
 use nalgebra::Vector3;
 
-use crate::cell::{Cell, CellConfig, CellError, CellInput, HumanObservation, MeasuredState};
+use std::sync::Arc;
+
+use crate::cell::{CellConfig, CellError, HumanObservation};
+use crate::cfs::CfsPlanner;
 use crate::geometry::{Capsule, HumanRadii, capsule_capsule};
-use crate::metrics::{Frame, TrialAccumulator, TrialMetrics};
-use crate::motion::{JointMotion, MotionLimits, TrajectoryPoint};
+use crate::metrics::TrialMetrics;
+use crate::motion::MotionLimits;
 use crate::predict::{PredictorKind, TrainedModels};
 use crate::robot::{LinkPoses, RobotModel};
+use crate::session::{EfficiencyReference, Session, SessionInput};
 use crate::sim::HumanMotion;
+use crate::sim::controller_link::{LinkModel, SimulatedLink};
+use crate::sim::planner::PlannerModel;
 use crate::sim::sensing::{KinectSensor, SensorParams};
 use crate::workcell::Workcell;
+
+/// How replans are solved in a study.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PlannerMode {
+    /// Inside the tick that asks (the paper's setting, and the study's historical one).
+    InTick,
+    /// On a modelled planner thread whose replies arrive this many seconds after the solve
+    /// started ([`crate::sim::planner::PlannerModel`]), as in `serocs run`.
+    Thread {
+        /// Modelled solve time, s.
+        solve_time: f64,
+    },
+}
 
 /// Everything that is the same across the trials of one study.
 #[derive(Debug, Clone, PartialEq)]
@@ -43,10 +67,10 @@ pub struct StudyConfig {
     pub sensor: SensorParams,
     /// Joint limits of the simulated arm.
     pub motion_limits: MotionLimits,
-    /// Speed override of the simulated controller, (0, 1].
-    pub speed_override: f64,
-    /// Period of the controller's state messages, s (0.024 like the KAREL driver).
-    pub state_period: f64,
+    /// The controller link model (state period, latencies, speed override, injected faults).
+    pub link: LinkModel,
+    /// Where replans are solved.
+    pub planner: PlannerMode,
     /// Length of a trial, s.
     pub duration: f64,
     /// Radii of the true human used for the safety metric, m.
@@ -54,17 +78,29 @@ pub struct StudyConfig {
 }
 
 impl StudyConfig {
-    /// The study's defaults around a cell configuration.
+    /// The study's defaults around a cell configuration: the ideal link and in-tick planning.
     pub fn new(cell: CellConfig) -> Self {
         Self {
             human_radii: cell.ssa.radii,
             cell,
             sensor: SensorParams::default(),
             motion_limits: MotionLimits::lrmate200id7l(),
-            speed_override: 1.0,
-            state_period: 0.024,
+            link: LinkModel::ideal(),
+            planner: PlannerMode::InTick,
             duration: 16.0,
         }
+    }
+
+    /// The same study with the link and planner as `serocs run` has them: the FANUC client's
+    /// mailbox and acknowledgement pacing ([`LinkModel::as_run`]) and replans on a planner
+    /// thread taking `solve_time` seconds.
+    pub fn as_run(mut self, solve_time: f64) -> Self {
+        self.link = LinkModel {
+            faults: self.link.faults.clone(),
+            ..LinkModel::as_run()
+        };
+        self.planner = PlannerMode::Thread { solve_time };
+        self
     }
 }
 
@@ -107,6 +143,17 @@ pub struct Reference {
     pub targets: Vec<Vector3<f64>>,
     /// The reference run's own result.
     pub result: TrialResult,
+}
+
+impl Reference {
+    /// The reference in the form the session scores efficiency with.
+    pub fn efficiency(&self, period: f64) -> EfficiencyReference {
+        EfficiencyReference {
+            d_rt: self.d_rt,
+            period,
+            targets: self.targets.clone(),
+        }
+    }
 }
 
 /// Runs the human-free reference of a study (deterministic: no human, no noise).
@@ -163,7 +210,9 @@ pub fn run_trial(
     )
 }
 
-/// The simulation loop behind [`run_trial`] and [`reference_run`].
+/// The simulation loop behind [`run_trial`] and [`reference_run`]: the [`Session`] driven in
+/// virtual time by the simulated link, the tracker and (when configured) the planner thread
+/// model — the same `tick` `serocs run` drives over sockets.
 #[allow(clippy::too_many_arguments)]
 fn simulate(
     spec: TrialSpec,
@@ -178,28 +227,28 @@ fn simulate(
     let mut cell_cfg = cfg.cell.clone();
     cell_cfg.predictor = spec.predictor;
     cell_cfg.require_human = human.is_some();
+    cell_cfg.plan_in_tick = cfg.planner == PlannerMode::InTick;
     let dt = cell_cfg.period;
-    let d_min = cell_cfg.ssa.d_min;
-    let mut cell = Cell::new(model.clone(), workcell, models, cell_cfg)?;
+    let mut planner = match cfg.planner {
+        PlannerMode::InTick => None,
+        PlannerMode::Thread { solve_time } => Some(PlannerModel::new(
+            CfsPlanner::new(model, &workcell.obstacles, cell_cfg.cfs.clone())?,
+            solve_time,
+        )),
+    };
+    let efficiency = reference.map(|r| Arc::new(r.efficiency(dt)));
+    let mut session = Session::new(model.clone(), workcell, models, cell_cfg, efficiency)?;
 
-    let q0 = workcell.task.idle.q;
-    let mut arm = JointMotion::new(cfg.motion_limits, q0);
-    arm.set_speed_override(cfg.speed_override);
+    let mut link = SimulatedLink::new(cfg.link.clone(), cfg.motion_limits, workcell.task.idle.q);
     let mut sensor = KinectSensor::new(cfg.sensor, spec.seed);
     let mut poses = LinkPoses::default();
-    let mut acc = TrialAccumulator::new();
-    let mut fallbacks = 0;
+    let mut reply = None;
 
     let ticks = (cfg.duration / dt).round() as u64;
-    let mut reported = arm.sample();
-    let mut reported_at = 0.0;
     for k in 0..ticks {
         let t = k as f64 * dt;
-        // Controller state messages at their own period.
-        if t - reported_at >= cfg.state_period - 1e-12 || k == 0 {
-            reported = arm.sample();
-            reported_at = t;
-        }
+        link.poll(t);
+        let (state, status) = link.report(t);
         let observation = human
             .and_then(|h| sensor.poll(t, h))
             .map(|o| HumanObservation {
@@ -208,60 +257,48 @@ fn simulate(
                 elbow: o.elbow,
                 action: o.action,
             });
-        let measured = MeasuredState {
-            q: reported.positions,
-            qd: reported.velocities,
-            age: t - reported_at,
-        };
-        let cmd = cell.step(&CellInput::at(t, Some(measured), observation));
-        if cmd.hold {
-            arm.stop();
-        } else if arm.ready_for_next() {
-            // A setpoint outside the limits is refused by the model, as the controller would.
-            let _ = arm.set_target(TrajectoryPoint::at(cmd.q));
+        if let Some(p) = planner.as_mut() {
+            reply = p.poll(t);
         }
-        let now = arm.step(dt);
-
-        // Score against the truth at the end of the tick.
-        let tel = cell.telemetry();
-        if tel.safety.fallback {
-            fallbacks += 1;
-        }
-        let min_distance = match human {
+        // Scored against the truth at the tick: the true arm and the true human now.
+        let truth = match human {
             Some(h) => {
-                model.forward_kinematics(&now.positions, &mut poses);
-                true_distance(&poses, h.wrist(t + dt), h.elbow(t + dt), &cfg.human_radii)
+                model.forward_kinematics(&link.arm().positions, &mut poses);
+                true_distance(&poses, h.wrist(t), h.elbow(t), &cfg.human_radii)
             }
             None => f64::INFINITY,
         };
-        let target_distance = match reference {
-            Some(r) => {
-                let target = r.targets[(k as usize).min(r.targets.len().saturating_sub(1))];
-                (tel.robot.flange - target).norm()
-            }
-            None => tel.robot.target_distance,
+        let input = SessionInput {
+            link: status,
+            plan_reply: reply.take(),
+            truth_min_distance: Some(truth),
+            ..SessionInput::at(t, state, observation.as_slice())
         };
-        if let Some(targets) = record_targets.as_deref_mut() {
+        let out = session.tick(&input);
+        if let (Some(p), Some(request)) = (planner.as_mut(), out.plan_request) {
+            p.submit(t, request);
+        }
+        link.command(t, &out.motion, out.clear_link_fault);
+        link.step(dt);
+        if let Some(targets) = record_targets.as_deref_mut()
+            && let Some(cell) = session.cell()
+        {
             targets.push(cell.current_waypoint().flange_position);
         }
-        acc.push(
-            Frame {
-                min_distance,
-                target_distance,
-                intervened: tel.safety.intervened,
-                prediction_error: tel.prediction.realised_error,
-            },
-            d_min,
-        );
     }
-    let tel = cell.telemetry();
+    let summary = session.summary();
+    let mut metrics = summary.metrics;
+    if reference.is_none() {
+        // The reference run scores its own distance to the goal it pursues (`D_RT`).
+        metrics.mean_target_distance = session.own_target_distance();
+    }
     Ok(TrialResult {
         spec,
-        metrics: acc.finish(reference.map(|r| r.d_rt)),
-        replans: tel.plan.replans,
-        completion_time: cell.first_cycle_done_at(),
-        task_cycles: tel.robot.task_cycles,
-        fallbacks,
+        metrics,
+        replans: summary.replans,
+        completion_time: summary.first_cycle_done_at,
+        task_cycles: summary.task_cycles,
+        fallbacks: summary.fallbacks,
     })
 }
 

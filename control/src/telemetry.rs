@@ -203,8 +203,10 @@ pub mod fault {
     pub const ROS_DOWN: u32 = 1 << 8;
     /// LCM publishing fails (control continues).
     pub const LCM_DOWN: u32 = 1 << 9;
+    /// The session is starting: the predictor's models are not ready yet and the robot holds.
+    pub const STARTING: u32 = 1 << 10;
     /// Number of fault kinds.
-    pub const COUNT: usize = 10;
+    pub const COUNT: usize = 11;
     /// Names of the bits, in bit order.
     pub const NAMES: [&str; COUNT] = [
         "link_lost",
@@ -217,6 +219,7 @@ pub mod fault {
         "plan_not_converged",
         "ros_down",
         "lcm_down",
+        "starting",
     ];
 }
 
@@ -368,6 +371,6 @@ mod tests {
     #[test]
     fn fault_names_match_bits() {
         assert_eq!(fault::NAMES.len(), fault::COUNT);
-        assert_eq!(1u32 << (fault::COUNT - 1), fault::LCM_DOWN);
+        assert_eq!(1u32 << (fault::COUNT - 1), fault::STARTING);
     }
 }

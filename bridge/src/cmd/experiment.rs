@@ -604,7 +604,7 @@ fn write_report(
         cfg.sensor.rate_hz,
         cfg.sensor.noise_std,
         cfg.sensor.latency * 1e3,
-        cfg.state_period * 1e3,
+        cfg.link.state_period * 1e3,
         cfg.duration,
         args.preset,
         cfg.cell.uncertainty_sigmas,

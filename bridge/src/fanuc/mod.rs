@@ -17,6 +17,7 @@ pub mod health;
 pub mod joints;
 pub mod message;
 pub mod motion_link;
+pub mod session_view;
 pub mod sim;
 pub mod state_link;
 pub mod stream;

@@ -38,9 +38,7 @@
 use nalgebra::Vector3;
 
 use crate::cfs::{CfsParamError, CfsPlanner, Plan, PlanSource, ReplanTrigger};
-use crate::predict::{
-    MAX_HORIZON, OnlinePredictor, PredictError, PredictorKind, TrainedModels,
-};
+use crate::predict::{MAX_HORIZON, OnlinePredictor, PredictError, PredictorKind, TrainedModels};
 use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
 use crate::ssa::{HumanState, MAX_HUMAN_STATES, SafetyController, SsaParamError};
@@ -53,6 +51,11 @@ mod config;
 
 pub use config::CellConfig;
 use config::validate;
+
+/// Checks a cell configuration without building a cell (the same checks as [`Cell::new`]).
+pub fn validate_config(cfg: &CellConfig) -> Result<(), CellError> {
+    validate(cfg)
+}
 
 /// Why a cell could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -317,6 +320,22 @@ impl Cell {
         }
         self.reply_taken = true;
         self.record_plan(outcome.iterations, outcome.source == PlanSource::Converged);
+    }
+
+    /// Feeds one human observation (filter, adapt, predict) ahead of the next [`step`](Self::step);
+    /// a driver with several samples since the last tick feeds them all, oldest first. A
+    /// non-finite or out-of-order sample is rejected and counted.
+    pub fn observe(&mut self, obs: &HumanObservation) {
+        self.observe_human(obs);
+    }
+
+    /// Continues the counters of a record published before this cell existed (a session that
+    /// waited for its models): the tick count, the time and the faults raised.
+    pub fn carry_over(&mut self, earlier: &Telemetry) {
+        self.telemetry.tick = earlier.tick;
+        self.telemetry.t = earlier.t;
+        self.telemetry.faults = earlier.faults;
+        self.telemetry.human.observations = earlier.human.observations;
     }
 
     /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).

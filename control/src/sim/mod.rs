@@ -2,6 +2,8 @@
 //! and the sensor that observes them. The simulated robot is [`crate::motion`], the same motion
 //! model the simulated FANUC controller runs, so the study and `serocs run` move alike.
 
+pub mod controller_link;
+pub mod planner;
 pub mod recorded;
 pub mod sensing;
 

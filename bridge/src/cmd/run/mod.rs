@@ -1,0 +1,458 @@
+//! `serocs run`: the whole system in one command, as a thin driver around the session core
+//! (`serocs_control::session::Session`): this module moves data between sockets, threads and
+//! the clock and [`Session::tick`], and makes no control decision of its own.
+//!
+//! With no arguments: the simulated FANUC controller in-process on loopback, a simulated
+//! human performing the four motions, the semi-adaptable predictor, the session at the
+//! configured rate, LCM telemetry, the ROS 1 node (joins a master when one is reachable),
+//! MCAP recording when asked, a live status line, and the session's safety, efficiency and
+//! prediction error at the end.
+//!
+//! Start-up does not wait for slow work: the predictor models and the human-free efficiency
+//! reference are prepared on a start-up thread ([`setup::start_background`]) while the loop
+//! already runs — publishing the measured robot and holding it (fault `starting`) until the
+//! models arrive.
+//!
+//! Threads (see docs/architecture.md): this thread runs the control tick at absolute deadlines
+//! (under SCHED_FIFO when permitted), plus an extra tick as soon as a fresh controller state
+//! arrives, and touches only non-blocking handles — the FANUC client's latest-state/
+//! latest-command slots, the planner thread's request/reply slots, and drop-oldest queues to
+//! the LCM publisher, the ROS bridge and the recorder.
+
+mod report;
+mod setup;
+
+use std::path::PathBuf;
+use std::sync::mpsc::TryRecvError;
+use std::time::{Duration, Instant};
+
+use anyhow::Context as _;
+use serocs_bridge::config::RunConfig;
+use serocs_bridge::drill::{Capabilities, Drill, DrillTargets, Injection};
+use serocs_bridge::fanuc::motion_link::JointCommand;
+use serocs_bridge::fanuc::session_view::session_view;
+use serocs_bridge::planner_thread::PlannerThread;
+use serocs_bridge::rt::cpu;
+use serocs_bridge::rt::stats::Histogram;
+use serocs_bridge::rt::{Ticker, Trigger};
+use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
+use serocs_control::cell::{CellConfig, HumanObservation};
+use serocs_control::cfs::CfsPlanner;
+use serocs_control::predict::PredictorKind;
+use serocs_control::robot::RobotModel;
+use serocs_control::session::{MotionCommand, Session, SessionInput, TickTrigger};
+use serocs_control::telemetry::{TimingTelemetry, fault};
+use serocs_control::workcell::Workcell;
+
+use self::setup::Background;
+use super::experiment::default_urdf;
+
+/// Human samples taken from the feed in one tick; more wait for the next tick (the feeds'
+/// own queues are bounded and drop the oldest).
+const HUMAN_SAMPLES_PER_TICK: usize = 16;
+
+/// Arguments of `serocs run`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// TOML configuration (see docs/serocs.toml); every key is optional.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override one configuration key, e.g. `--set ssa.d_min=0.2` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+    /// Run for this many seconds (overrides `run.duration_s`; 0 = until Ctrl-C).
+    #[arg(long)]
+    duration: Option<f64>,
+    /// Controller address: a real FANUC controller instead of the simulator.
+    #[arg(long)]
+    controller: Option<String>,
+    /// Where to record the session (overrides `record.path`).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// The predictor (`none`, `lr`, `lr-rls`, `nn`, `semi-adaptive`).
+    #[arg(long)]
+    predictor: Option<String>,
+    /// Model file from `serocs train`.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// No progress bar or status line.
+    #[arg(long)]
+    quiet: bool,
+    /// Print a timing report (tick jitter, latency, CPU per thread) at the end.
+    #[arg(long)]
+    bench: bool,
+    /// Fault drill `KIND@T[+DUR]`, seconds of session time (repeatable; kinds in
+    /// docs/serocs.toml `[faults]`), e.g. `--inject estop@5+1`.
+    #[arg(long = "inject", value_name = "KIND@T[+DUR]")]
+    inject: Vec<Injection>,
+    /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
+    #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
+    ros_args: Vec<String>,
+}
+
+/// Accepts only `name:=value` ROS arguments as positionals.
+fn ros_arg(s: &str) -> Result<String, String> {
+    if s.contains(":=") {
+        Ok(s.to_string())
+    } else {
+        Err(format!("`{s}` is not a ROS argument (name:=value)"))
+    }
+}
+
+fn predictor_kind(cfg: &RunConfig, flag: Option<&str>) -> anyhow::Result<PredictorKind> {
+    match flag {
+        Some(f) => f
+            .parse::<PredictorKind>()
+            .map_err(|e| anyhow::anyhow!("--predictor: {e}")),
+        None => Ok(cfg.predictor.kind),
+    }
+}
+
+fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
+    let mut c = CellConfig {
+        period: 1.0 / cfg.rates.control_hz,
+        predictor: kind,
+        ..CellConfig::default()
+    };
+    c.predict.past = cfg.predictor.past;
+    c.predict.future = cfg.predictor.future;
+    c.predict.sample_period = 1.0 / cfg.rates.human_hz;
+    c.predict.nn_rls.lambda1 = cfg.predictor.lambda1;
+    c.predict.nn_rls.lambda2 = cfg.predictor.lambda2;
+    c.predict.linear_rls.lambda1 = cfg.predictor.lambda1;
+    c.predict.linear_rls.lambda2 = cfg.predictor.lambda2;
+    c.ssa = cfg.ssa.params();
+    c.cfs.horizon = cfg.cfs.horizon;
+    c.cfs.dt = cfg.cfs.dt;
+    c.cfs.max_iterations = cfg.cfs.max_iterations;
+    c.cfs.tolerance = cfg.cfs.tolerance;
+    c.replan_distance = cfg.cfs.replan_distance;
+    c.replan_interval = cfg.cfs.replan_interval;
+    // Replans run on the planner thread unless asked: a solve is several periods at 250 Hz.
+    c.plan_in_tick = cfg.cfs.in_tick;
+    c.human_stale_after = cfg.faults.human_stale_after_s;
+    c.human_lost_after = cfg.faults.human_lost_after_s;
+    c.state_stale_after = cfg.faults.state_stale_after_s;
+    c
+}
+
+/// Wall-clock measurements of the loop, for `--bench` and the summary.
+#[derive(Debug, Default)]
+struct LoopStats {
+    compute: Histogram,
+    jitter: Histogram,
+    /// State received → its first command handed to the motion thread (the part serocs sets).
+    handed: Histogram,
+    event_ticks: u64,
+    /// Process start → first tick, and → models ready, s.
+    first_tick_after: Option<f64>,
+    models_after: Option<f64>,
+}
+
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
+    let process_start = Instant::now();
+    let mut set = args.set.clone();
+    if let Some(d) = args.duration {
+        set.push(format!("run.duration_s={d}"));
+    }
+    if let Some(c) = &args.controller {
+        set.push("controller.mode=fanuc".into());
+        set.push(format!("controller.address={c}"));
+    }
+    if let Some(r) = &args.record {
+        set.push("record.enabled=true".into());
+        set.push(format!("record.path={}", r.display()));
+    }
+    if let Some(m) = &args.model {
+        set.push(format!("predictor.model={}", m.display()));
+    }
+    let cfg = RunConfig::from_sources(args.config.as_deref(), &set)?;
+    let kind = predictor_kind(&cfg, args.predictor.as_deref())?;
+    let shutdown = Shutdown::new();
+    let _signals = shutdown
+        .install_signal_handlers()
+        .context("installing SIGINT/SIGTERM handlers")?;
+
+    // The robot, the workcell and the models.
+    let urdf = default_urdf();
+    let model =
+        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let robot_description = std::fs::read_to_string(&urdf).ok();
+    let workcell = Workcell::experiment(&model)?;
+    let cell_cfg = cell_config(&cfg, kind);
+    // The session checks its configuration now; the models and the reference follow.
+    let mut session =
+        Session::waiting_for_models(model.clone(), &workcell, cell_cfg.clone(), None)?;
+    let background = setup::start_background(&model, &workcell, &cell_cfg, &cfg, args.quiet)?;
+
+    let (sim, client) = setup::controller(&cfg, &workcell)?;
+    let joint_names: Vec<String> = model.joint_names().to_vec();
+    let lcm_url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
+        .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
+    let lcm = setup::lcm(&cfg, &lcm_url, &joint_names);
+    let ros = setup::ros(&cfg, &model, robot_description);
+    let recorder = if cfg.record.enabled {
+        Some(
+            serocs_bridge::record_session::SessionRecorder::start(
+                &cfg,
+                &model,
+                lcm.as_ref().map(|l| l.stats_handle()),
+            )
+            .with_context(|| format!("record.path: {}", cfg.record.path.display()))?,
+        )
+    } else {
+        None
+    };
+    let injections = [cfg.faults.injections()?, args.inject.clone()].concat();
+    let mut drill = Drill::new(&injections, Capabilities::of(sim.is_some(), lcm.is_some()))?;
+    let planner = PlannerThread::spawn(CfsPlanner::new(
+        &model,
+        &workcell.obstacles,
+        cell_cfg.cfs.clone(),
+    )?)
+    .context("starting the planner thread")?;
+    let mut human_feed = setup::human_feed(&cfg, &lcm_url, ros.as_ref())?;
+
+    let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
+    let realtime = match cfg.run.realtime_priority {
+        0 => "time-shared".to_string(),
+        p => match serocs_bridge::rt::realtime::promote_current_thread(p) {
+            Ok(()) => format!("SCHED_FIFO {p}"),
+            Err(e) => {
+                tracing::warn!("run.realtime_priority: control thread stays time-shared: {e}");
+                "time-shared (no permission)".to_string()
+            }
+        },
+    };
+    eprintln!(
+        "serocs run: predictor {}, control {:.0} Hz ({realtime}), controller {}, LCM {}, ROS {}, record {}",
+        kind.name(),
+        cfg.rates.control_hz,
+        if sim.is_some() {
+            "simulated (loopback)".to_string()
+        } else {
+            cfg.controller.address.clone()
+        },
+        if lcm.is_some() {
+            cfg.lcm.url.as_str()
+        } else {
+            "off"
+        },
+        ros.as_ref().map_or("off", |r| r.node().master_uri()),
+        if recorder.is_some() {
+            cfg.record.path.display().to_string()
+        } else {
+            "off".into()
+        },
+    );
+
+    let cpu_before = cpu::threads();
+    let mut ticker = Ticker::new(period);
+    let started = ticker.start();
+    let duration = cfg.run.duration_s;
+    let mut stats = LoopStats::default();
+    // A new controller state starts a tick at once (between deadlines), so its command does
+    // not wait up to a period for the next deadline: the client's state thread unparks us.
+    client.wake_on_state(std::thread::current());
+    let mut seen_seq = client.state_seq();
+    let mut last_timing = TimingTelemetry {
+        period: period.as_secs_f64(),
+        ..TimingTelemetry::default()
+    };
+    let mut last_status = f64::NEG_INFINITY;
+    let mut human = [HumanObservation {
+        t_capture: 0.0,
+        wrist: nalgebra::Vector3::zeros(),
+        elbow: None,
+        action: 0,
+    }; HUMAN_SAMPLES_PER_TICK];
+    let mut background = Some(background);
+    let mut failure: Option<anyhow::Error> = None;
+
+    loop {
+        let tick = ticker.wait_next_or(|| client.state_seq() != seen_seq);
+        let t = tick.scheduled + tick.jitter;
+        if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
+            break;
+        }
+        stats
+            .first_tick_after
+            .get_or_insert_with(|| process_start.elapsed().as_secs_f64());
+        // The start-up thread's results, when they come (non-blocking).
+        if let Some(rx) = &background {
+            match rx.try_recv() {
+                Ok(Background::Models(m)) => {
+                    session.install_models(&m)?;
+                    stats.models_after = Some(process_start.elapsed().as_secs_f64());
+                    tracing::info!("predictor models ready: the robot starts its task");
+                }
+                Ok(Background::Reference(r)) => session.set_reference(r),
+                Ok(Background::Failed(e)) => {
+                    failure = Some(anyhow::anyhow!(e));
+                    break;
+                }
+                Err(TryRecvError::Empty) => {}
+                Err(TryRecvError::Disconnected) => background = None,
+            }
+        }
+        drill.tick(t, &DrillTargets::new(sim.as_ref(), &client, lcm.as_ref()));
+        let t0 = Instant::now();
+        let trigger = if tick.trigger == Trigger::Deadline {
+            stats.jitter.record(tick.jitter);
+            TickTrigger::Deadline
+        } else {
+            stats.event_ticks += 1;
+            TickTrigger::StateEvent
+        };
+
+        // Robot state and link health (non-blocking snapshots). The sequence is read first: a
+        // state arriving in between starts the next tick.
+        seen_seq = client.state_seq();
+        let state = client.state();
+        let health = client.health();
+        let (controller, link) = session_view(started, seen_seq, state.as_ref(), &health);
+
+        // Every human sample since the last tick, through the drills.
+        let mut n_human = 0;
+        while n_human < HUMAN_SAMPLES_PER_TICK {
+            let Some(obs) = human_feed.poll(t) else { break };
+            if let Some(obs) = drill.filter_human(t, Some(obs)) {
+                human[n_human] = obs;
+                n_human += 1;
+            }
+        }
+
+        let mut external = 0;
+        if ros.as_ref().is_some_and(|r| !r.node().master_connected()) {
+            external |= fault::ROS_DOWN;
+        }
+        if cfg.lcm.enabled && lcm.as_ref().is_none_or(|l| l.is_down()) {
+            external |= fault::LCM_DOWN;
+        }
+        let out = session.tick(&SessionInput {
+            now: t,
+            trigger,
+            controller,
+            link,
+            human: &human[..n_human],
+            plan_reply: planner.try_reply(),
+            timing: TimingTelemetry {
+                deadline_misses: ticker.misses(),
+                ..last_timing
+            },
+            external_faults: external,
+            truth_min_distance: None,
+        });
+
+        // The session's decisions, carried out.
+        if out.clear_link_fault {
+            client.clear_fault();
+        }
+        if let Some(request) = out.plan_request {
+            planner.submit(request);
+        }
+        match out.motion {
+            MotionCommand::Stop => client.stop(),
+            MotionCommand::Hold => {}
+            MotionCommand::Move { q, qd } => {
+                let command = JointCommand {
+                    positions: q,
+                    velocities: Some(qd),
+                };
+                match state {
+                    Some(s) if out.answers_state.is_some() => {
+                        client.command_for_state(command, s.stamp);
+                        stats.handed.record(s.stamp.elapsed().as_secs_f64());
+                    }
+                    _ => client.command(command),
+                }
+            }
+        }
+        let compute_s = t0.elapsed().as_secs_f64();
+        stats.compute.record(compute_s);
+        last_timing = TimingTelemetry {
+            period: period.as_secs_f64(),
+            compute: compute_s,
+            jitter: tick.jitter,
+            deadline_misses: ticker.misses(),
+        };
+        if !out.publish {
+            continue;
+        }
+
+        // Telemetry fan-out: non-blocking pushes into bounded queues.
+        let tel = session.telemetry();
+        if let Some(l) = &lcm {
+            l.offer(tel);
+        }
+        if ros.is_some() || recorder.is_some() {
+            let frame =
+                serocs_bridge::ros1::robot_frames::telemetry_frame(tel, session.link_poses());
+            if let Some(r) = &ros {
+                r.telemetry_sender().push(frame.clone());
+            }
+            if let Some(rec) = &recorder {
+                rec.offer(frame);
+            }
+        }
+        if cfg.run.status_line && !args.quiet && t - last_status >= 1.0 {
+            last_status = t;
+            report::status_line(t, tel);
+        }
+    }
+    if !args.quiet {
+        eprintln!();
+    }
+    let reason = shutdown.reason().unwrap_or(ShutdownReason::Requested);
+    tracing::info!("stopping ({reason:?}): robot stop, draining queues");
+    client.stop();
+    let wall = started.elapsed().as_secs_f64();
+    report::summary(&session, kind, wall, ticker.misses(), &drill);
+    if args.bench {
+        report::bench(&stats, &client, &planner, &session, wall, &cpu_before);
+    }
+    planner.shutdown();
+    if let Some(l) = lcm {
+        let s = l.shutdown()?;
+        tracing::info!("LCM: {s:?}");
+    }
+    if let Some(r) = ros {
+        r.shutdown();
+    }
+    if let Some(rec) = recorder {
+        let report = rec.finish()?;
+        println!(
+            "  recorded {} ({} messages, {} dropped by the queue)",
+            report.path.display(),
+            report.writer.messages,
+            report.queue.dropped
+        );
+    }
+    client.shutdown();
+    if let Some(s) = sim {
+        s.shutdown();
+    }
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_defaults_mean_what_the_cell_defaults_mean() {
+        // A key that maps onto a cell field of another meaning shows up as a changed default.
+        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
+        let cell = CellConfig::default();
+        assert_eq!(c.replan_distance, cell.replan_distance);
+        assert_eq!(c.replan_interval, cell.replan_interval);
+        assert_eq!(c.human_stale_after, cell.human_stale_after);
+        assert_eq!(c.human_lost_after, cell.human_lost_after);
+        assert_eq!(c.state_stale_after, cell.state_stale_after);
+        assert_eq!(c.cfs.horizon, RunConfig::default().cfs.horizon);
+        assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
+    }
+}

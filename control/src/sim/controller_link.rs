@@ -1,0 +1,408 @@
+//! A model of the controller link as `serocs run` sees it, for driving a [`Session`] in virtual
+//! time: the arm ([`JointMotion`], the motion model the simulated FANUC controller runs), a
+//! state message every `state_period` that arrives `state_latency` later, one trajectory point
+//! in flight whose acknowledgement comes `ack_latency` after the controller took it, a
+//! single-slot mailbox in front of it (a newer setpoint replaces one not yet sent, as the FANUC
+//! client's), and injected faults: connection drops (no states, commands lost, the link latches
+//! a fault and stops the arm) and acknowledgement stalls (points are not taken; states flow).
+//!
+//! [`LinkModel::ideal`] is the study's historical model: states every 24 ms with no transport
+//! delay and a point taken the tick it is offered when the controller is ready.
+//!
+//! [`Session`]: crate::session::Session
+
+use crate::motion::{JointMotion, JointSample, MotionLimits, TrajectoryPoint};
+use crate::robot::JointVector;
+use crate::session::{ControllerState, LinkStatus, MotionCommand};
+use crate::telemetry::LinkTelemetry;
+
+/// One injected link fault, active for `t ∈ [from, until)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkFaultWindow {
+    /// What fails.
+    pub kind: LinkFaultKind,
+    /// Start, s.
+    pub from: f64,
+    /// End, s.
+    pub until: f64,
+}
+
+/// Kinds of injected link faults.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LinkFaultKind {
+    /// Both connections drop: no states, commands lost; the link latches a fault and the
+    /// controller stops the arm (the KAREL relay stops when its socket closes).
+    Drop,
+    /// The controller stops acknowledging points (the TP program stalls): no point is taken,
+    /// states keep coming.
+    AckStall,
+}
+
+/// Parameters of the link model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkModel {
+    /// Period of the controller's state messages, s (the KAREL driver: about 0.024).
+    pub state_period: f64,
+    /// Time from the controller sampling a state to the driver having it, s.
+    pub state_latency: f64,
+    /// Time from the controller taking a point to its acknowledgement reaching the driver, s;
+    /// the next point waits for it.
+    pub ack_latency: f64,
+    /// Speed override of the controller, (0, 1].
+    pub speed_override: f64,
+    /// A setpoint the controller could not take at its tick waits in the one-slot mailbox and
+    /// goes out as soon as the controller is ready (the FANUC client), instead of being
+    /// dropped for the next tick's (the study's historical model).
+    pub mailbox: bool,
+    /// Injected faults.
+    pub faults: Vec<LinkFaultWindow>,
+}
+
+impl LinkModel {
+    /// The study's historical link: states every 24 ms, no delays, no faults.
+    pub fn ideal() -> Self {
+        Self {
+            state_period: 0.024,
+            state_latency: 0.0,
+            ack_latency: 0.0,
+            speed_override: 1.0,
+            mailbox: false,
+            faults: Vec::new(),
+        }
+    }
+
+    /// The link as `serocs run` has it on loopback with the embedded simulated controller:
+    /// states every 24 ms, received about 1 ms after sampling, and a point acknowledged when
+    /// the controller's next 8 ms interpolation cycle latched it (docs/performance.md measures
+    /// state → command on the wire p99 ≈ 24 ms, most of it waiting for the previous ack).
+    pub fn as_run() -> Self {
+        Self {
+            state_latency: 0.001,
+            ack_latency: 0.008,
+            mailbox: true,
+            ..Self::ideal()
+        }
+    }
+}
+
+/// The simulated controller and its link (see the module documentation).
+#[derive(Debug, Clone)]
+pub struct SimulatedLink {
+    cfg: LinkModel,
+    arm: JointMotion,
+    /// Newest state sampled, with its sampling time and sequence number.
+    sampled: (JointSample, f64, u64),
+    /// The state the driver has (arrived after the latency).
+    delivered: Option<ControllerState>,
+    /// States sampled but not yet delivered (at most a few: latency ≪ period is expected;
+    /// one slot is kept, a newer sample replaces it).
+    in_transit: Option<(ControllerState, f64)>,
+    mailbox: Option<JointVector>,
+    /// A point was taken; its ack arrives at this time.
+    ack_due: Option<f64>,
+    fault_latched: bool,
+    was_down: bool,
+    counters: LinkTelemetry,
+    last_sample_at: Option<f64>,
+    offered_now: bool,
+}
+
+impl SimulatedLink {
+    /// An arm at rest at `q0` behind a link of `cfg`.
+    pub fn new(cfg: LinkModel, limits: MotionLimits, q0: JointVector) -> Self {
+        let mut arm = JointMotion::new(limits, q0);
+        arm.set_speed_override(cfg.speed_override);
+        let s = arm.sample();
+        Self {
+            cfg,
+            arm,
+            sampled: (s, 0.0, 0),
+            delivered: None,
+            in_transit: None,
+            mailbox: None,
+            ack_due: None,
+            fault_latched: false,
+            was_down: false,
+            counters: LinkTelemetry::default(),
+            last_sample_at: None,
+            offered_now: false,
+        }
+    }
+
+    fn active(&self, t: f64, kind: LinkFaultKind) -> bool {
+        self.cfg
+            .faults
+            .iter()
+            .any(|w| w.kind == kind && t >= w.from && t < w.until)
+    }
+
+    /// The true arm state now (ground truth for scoring).
+    pub fn arm(&self) -> JointSample {
+        self.arm.sample()
+    }
+
+    /// Advances the link to `now` before the session's tick: samples and delivers states,
+    /// delivers acknowledgements and sends the mailbox's point when the controller is ready.
+    pub fn poll(&mut self, now: f64) {
+        let down = self.active(now, LinkFaultKind::Drop);
+        if down && !self.was_down {
+            // The connection drops: the link latches a fault, the relay stops the arm, a
+            // point in flight and the mailbox are lost.
+            self.fault_latched = true;
+            self.arm.stop();
+            self.mailbox = None;
+            self.ack_due = None;
+            self.in_transit = None;
+        }
+        if !down && self.was_down {
+            self.counters.reconnects += 1;
+        }
+        self.was_down = down;
+        // State messages at their own period.
+        let due = self
+            .last_sample_at
+            .is_none_or(|at| now - at >= self.cfg.state_period - 1e-12);
+        if due {
+            let s = self.arm.sample();
+            let seq = self.sampled.2 + 1;
+            self.sampled = (s, now, seq);
+            self.last_sample_at = Some(now);
+            if !down {
+                let state = ControllerState {
+                    q: s.positions,
+                    qd: Some(s.velocities),
+                    received_at: now + self.cfg.state_latency,
+                    seq,
+                    estop: false,
+                    drives_off: false,
+                };
+                self.in_transit = Some((state, now + self.cfg.state_latency));
+            }
+        }
+        if let Some((state, at)) = self.in_transit
+            && now >= at - 1e-12
+        {
+            self.delivered = Some(state);
+            self.in_transit = None;
+        }
+        if let Some(at) = self.ack_due
+            && now >= at - 1e-12
+        {
+            self.ack_due = None;
+            self.counters.points_acked += 1;
+        }
+        self.try_send(now);
+    }
+
+    /// The driver's report for the session's tick at `now`.
+    pub fn report(&self, now: f64) -> (Option<ControllerState>, LinkStatus) {
+        let up = !self.active(now, LinkFaultKind::Drop);
+        let mut telemetry = self.counters;
+        telemetry.connected = up;
+        telemetry.motion_possible = up && !self.fault_latched;
+        telemetry.point_in_flight = self.ack_due.is_some();
+        telemetry.state_age = self
+            .delivered
+            .map_or(f64::MAX, |s| (now - s.received_at).max(0.0));
+        (
+            self.delivered,
+            LinkStatus {
+                motion_connected: up,
+                state_connected: up,
+                fault_latched: self.fault_latched,
+                telemetry,
+            },
+        )
+    }
+
+    /// Takes the session's output at `now`: a setpoint into the mailbox, a stop, or a request
+    /// to clear the latched fault.
+    pub fn command(&mut self, now: f64, motion: &MotionCommand, clear_fault: bool) {
+        if clear_fault && !self.active(now, LinkFaultKind::Drop) {
+            self.fault_latched = false;
+        }
+        match *motion {
+            MotionCommand::Move { q, .. } => {
+                if !self.fault_latched && !self.active(now, LinkFaultKind::Drop) {
+                    self.mailbox = Some(q);
+                    self.offered_now = true;
+                    self.try_send(now);
+                    self.offered_now = false;
+                }
+            }
+            MotionCommand::Stop => {
+                self.mailbox = None;
+                self.arm.stop();
+            }
+            MotionCommand::Hold => {}
+        }
+    }
+
+    fn try_send(&mut self, now: f64) {
+        if self.ack_due.is_some()
+            || self.fault_latched
+            || self.active(now, LinkFaultKind::Drop)
+            || self.active(now, LinkFaultKind::AckStall)
+            || !self.arm.ready_for_next()
+        {
+            return;
+        }
+        let offered = self.mailbox.take();
+        if !self.cfg.mailbox && offered.is_some() && !self.offered_now {
+            return;
+        }
+        if let Some(q) = offered {
+            // A point outside the limits is refused by the model, as the controller would.
+            if self.arm.set_target(TrajectoryPoint::at(q)).is_ok() && self.cfg.ack_latency > 0.0 {
+                self.ack_due = Some(now + self.cfg.ack_latency);
+            } else {
+                self.counters.points_acked += 1;
+            }
+        }
+    }
+
+    /// Moves the arm by `dt` after the tick.
+    pub fn step(&mut self, dt: f64) -> JointSample {
+        self.arm.step(dt)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn q(v: f64) -> JointVector {
+        JointVector::repeat(v)
+    }
+
+    #[test]
+    fn states_come_at_their_period_with_their_latency() {
+        let mut cfg = LinkModel::as_run();
+        cfg.state_latency = 0.004;
+        let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
+        let dt = 0.002;
+        let mut seen = Vec::new();
+        for k in 0..60 {
+            let t = k as f64 * dt;
+            l.poll(t);
+            if let (Some(s), _) = l.report(t)
+                && seen.last() != Some(&s.seq)
+            {
+                seen.push(s.seq);
+                assert!((t - s.received_at).abs() < 1e-9, "delivered when received");
+                assert!(s.received_at >= 0.004 - 1e-12);
+            }
+            l.step(dt);
+        }
+        assert_eq!(seen, vec![1, 2, 3, 4, 5], "a state every 24 ms over 0.12 s");
+    }
+
+    #[test]
+    fn one_point_in_flight_a_newer_setpoint_replaces_an_unsent_one() {
+        let mut cfg = LinkModel::as_run();
+        cfg.ack_latency = 0.02;
+        let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
+        l.poll(0.0);
+        l.command(
+            0.0,
+            &MotionCommand::Move {
+                q: q(0.001),
+                qd: q(0.0),
+            },
+            false,
+        );
+        assert_eq!(l.arm.target(), Some(q(0.001)));
+        // Before the ack, newer setpoints wait in the one-slot mailbox.
+        l.step(0.008);
+        l.poll(0.008);
+        l.command(
+            0.008,
+            &MotionCommand::Move {
+                q: q(0.002),
+                qd: q(0.0),
+            },
+            false,
+        );
+        l.command(
+            0.009,
+            &MotionCommand::Move {
+                q: q(0.003),
+                qd: q(0.0),
+            },
+            false,
+        );
+        assert_eq!(l.arm.target(), Some(q(0.001)));
+        l.step(0.02);
+        l.poll(0.03);
+        assert_eq!(l.arm.target(), Some(q(0.003)), "the newest, once acked");
+    }
+
+    #[test]
+    fn a_drop_latches_a_fault_stops_the_arm_and_needs_a_clear() {
+        let mut cfg = LinkModel::ideal();
+        cfg.faults.push(LinkFaultWindow {
+            kind: LinkFaultKind::Drop,
+            from: 0.1,
+            until: 0.2,
+        });
+        let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
+        l.poll(0.0);
+        l.command(
+            0.0,
+            &MotionCommand::Move {
+                q: q(0.5),
+                qd: q(0.0),
+            },
+            false,
+        );
+        l.poll(0.15);
+        let (_, status) = l.report(0.15);
+        assert!(!status.motion_connected && status.fault_latched);
+        assert_eq!(l.arm.target(), None, "stopped");
+        l.poll(0.25);
+        let (_, status) = l.report(0.25);
+        assert!(status.motion_connected && status.fault_latched);
+        l.command(
+            0.25,
+            &MotionCommand::Move {
+                q: q(0.5),
+                qd: q(0.0),
+            },
+            false,
+        );
+        assert_eq!(l.arm.target(), None, "latched: no motion until cleared");
+        l.command(
+            0.25,
+            &MotionCommand::Move {
+                q: q(0.5),
+                qd: q(0.0),
+            },
+            true,
+        );
+        assert_eq!(l.arm.target(), Some(q(0.5)));
+        assert_eq!(l.report(0.25).1.telemetry.reconnects, 1);
+    }
+
+    #[test]
+    fn an_ack_stall_takes_no_point() {
+        let mut cfg = LinkModel::as_run();
+        cfg.faults.push(LinkFaultWindow {
+            kind: LinkFaultKind::AckStall,
+            from: 0.0,
+            until: 0.1,
+        });
+        let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
+        l.poll(0.0);
+        l.command(
+            0.0,
+            &MotionCommand::Move {
+                q: q(0.5),
+                qd: q(0.0),
+            },
+            false,
+        );
+        assert_eq!(l.arm.target(), None);
+        l.poll(0.1);
+        assert_eq!(l.arm.target(), Some(q(0.5)), "taken once the stall ends");
+    }
+}
