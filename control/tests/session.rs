@@ -1,0 +1,268 @@
+//! The session core as its drivers see it: a session that starts before its models, the
+//! stop/hold edge, a link drop through the simulated link (hold, clear, resume from the
+//! measured arm), state events between deadlines, and the study run "as serocs run".
+
+use std::sync::OnceLock;
+
+use serocs_control::cell::{CellConfig, HumanObservation};
+use serocs_control::data::synthetic::{MotionPath, SubjectParams, dataset};
+use serocs_control::motion::MotionLimits;
+use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
+use serocs_control::robot::{JointVector, RobotModel};
+use serocs_control::session::{ControllerState, MotionCommand, Session, SessionInput, TickTrigger};
+use serocs_control::sim::controller_link::{
+    LinkFaultKind, LinkFaultWindow, LinkModel, SimulatedLink,
+};
+use serocs_control::study::{StudyConfig, TrialSpec, reference_run, run_trial};
+use serocs_control::telemetry::fault;
+use serocs_control::workcell::Workcell;
+
+struct Fixture {
+    model: RobotModel,
+    workcell: Workcell,
+    models: TrainedModels,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/lrmate200id7l.urdf");
+        let model = RobotModel::from_urdf_path(urdf).expect("URDF loads");
+        let workcell = Workcell::experiment(&model).expect("workcell");
+        let mut cfg = PredictConfig::default();
+        cfg.linear_sgd.epochs = 3;
+        cfg.nn_sgd.epochs = 3;
+        let models = train(&dataset(1, 2, 1, 20.0), &cfg, &mut |_| {}).expect("training");
+        Fixture {
+            model,
+            workcell,
+            models,
+        }
+    })
+}
+
+fn far_human(t: f64) -> [HumanObservation; 1] {
+    [HumanObservation {
+        t_capture: t,
+        wrist: nalgebra::Vector3::new(1.0, -0.4, 0.3),
+        elbow: None,
+        action: 0,
+    }]
+}
+
+fn state(seq: u64, at: f64, q: JointVector) -> ControllerState {
+    ControllerState {
+        q,
+        qd: Some(JointVector::zeros()),
+        received_at: at,
+        seq,
+        estop: false,
+        drives_off: false,
+    }
+}
+
+#[test]
+fn a_session_waiting_for_models_publishes_the_robot_and_holds() {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::NoPrediction,
+        ..CellConfig::default()
+    };
+    let mut s = Session::waiting_for_models(f.model.clone(), &f.workcell, cfg, None).unwrap();
+    assert!(!s.is_ready());
+    let q0 = f.workcell.task.idle.q;
+    let mut motions = Vec::new();
+    for k in 0..5 {
+        let t = k as f64 * 0.008;
+        let out = s.tick(&SessionInput::at(t, Some(state(k, t, q0)), &far_human(t)));
+        motions.push(out.motion);
+        assert!(out.publish && out.plan_request.is_none());
+        let tel = s.telemetry();
+        assert!(tel.faults.is_active(fault::STARTING));
+        assert_eq!(tel.robot.q, <[f64; 6]>::from(q0));
+        assert!(
+            tel.robot.flange.norm() > 0.1,
+            "flange from FK: {:?}",
+            tel.robot.flange
+        );
+    }
+    assert_eq!(
+        motions[0],
+        MotionCommand::Stop,
+        "the first hold tick sends STOP"
+    );
+    assert!(
+        motions[1..].iter().all(|m| *m == MotionCommand::Hold),
+        "then nothing"
+    );
+    assert_eq!(s.telemetry().tick, 5);
+
+    s.install_models(&f.models).unwrap();
+    assert!(s.is_ready());
+    let t = 0.04;
+    let out = s.tick(&SessionInput::at(t, Some(state(6, t, q0)), &far_human(t)));
+    assert!(
+        matches!(out.motion, MotionCommand::Move { .. }),
+        "{:?}",
+        out.motion
+    );
+    let tel = s.telemetry();
+    assert!(!tel.faults.is_active(fault::STARTING));
+    assert_eq!(tel.tick, 6, "tick count carries over");
+    assert_eq!(tel.faults.raised[10], 1, "starting was raised once");
+}
+
+#[test]
+fn a_state_event_between_deadlines_answers_the_state_without_publishing() {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::NoPrediction,
+        ..CellConfig::default()
+    };
+    let mut s = Session::new(f.model.clone(), &f.workcell, &f.models, cfg, None).unwrap();
+    let q0 = f.workcell.task.idle.q;
+    let out = s.tick(&SessionInput::at(
+        0.0,
+        Some(state(1, 0.0, q0)),
+        &far_human(0.0),
+    ));
+    assert_eq!(out.answers_state, Some(1));
+    let event = SessionInput {
+        trigger: TickTrigger::StateEvent,
+        ..SessionInput::at(0.003, Some(state(2, 0.003, q0)), &[])
+    };
+    let out = s.tick(&event);
+    assert_eq!(out.answers_state, Some(2));
+    assert!(!out.publish);
+    let out = s.tick(&SessionInput::at(0.008, Some(state(2, 0.003, q0)), &[]));
+    assert_eq!(out.answers_state, None, "the same state is answered once");
+    let summary = s.summary();
+    assert_eq!((summary.ticks, summary.event_ticks), (3, 1));
+    assert_eq!(s.metrics().frames, 2, "event ticks are not metric frames");
+}
+
+#[test]
+fn a_link_drop_holds_then_resumes_from_the_measured_arm() {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::NoPrediction,
+        ..CellConfig::default()
+    };
+    let dt = cfg.period;
+    let mut s = Session::new(f.model.clone(), &f.workcell, &f.models, cfg, None).unwrap();
+    let mut model = LinkModel::as_run();
+    model.faults.push(LinkFaultWindow {
+        kind: LinkFaultKind::Drop,
+        from: 1.0,
+        until: 1.5,
+    });
+    let mut link = SimulatedLink::new(model, MotionLimits::lrmate200id7l(), f.workcell.task.idle.q);
+    let mut held_during_drop = true;
+    let mut cleared_at = None;
+    let mut first_move_after: Option<(JointVector, JointVector)> = None;
+    let mut raised_before = 0;
+    for k in 0..(2.5 / dt) as u64 {
+        let t = k as f64 * dt;
+        link.poll(t);
+        let (state, status) = link.report(t);
+        let out = s.tick(&SessionInput {
+            link: status,
+            ..SessionInput::at(t, state, &far_human(t))
+        });
+        if k == (0.5 / dt) as u64 {
+            // (The first tick, before any state arrived, already counted as link lost.)
+            raised_before = s.summary().faults_raised[0];
+        }
+        if (1.0..1.5).contains(&t) {
+            held_during_drop &= !matches!(out.motion, MotionCommand::Move { .. });
+            assert!(s.telemetry().faults.is_active(fault::LINK_LOST), "t = {t}");
+        }
+        if out.clear_link_fault && cleared_at.is_none() {
+            cleared_at = Some(t);
+        }
+        if t >= 1.5
+            && first_move_after.is_none()
+            && let MotionCommand::Move { q, .. } = out.motion
+        {
+            first_move_after = Some((q, state.unwrap().q));
+        }
+        link.command(t, &out.motion, out.clear_link_fault);
+        link.step(dt);
+    }
+    assert!(
+        held_during_drop,
+        "no motion command while the link was down"
+    );
+    let cleared_at = cleared_at.expect("the fault was cleared");
+    assert!((1.5..1.6).contains(&cleared_at), "cleared at {cleared_at}");
+    let (q_cmd, q_meas) = first_move_after.expect("motion resumed");
+    assert!(
+        (q_cmd - q_meas).amax() < 0.02,
+        "the first point after the drop starts at the measured arm: {}",
+        (q_cmd - q_meas).amax()
+    );
+    assert_eq!(
+        s.summary().faults_raised[0],
+        raised_before + 1,
+        "link_lost raised once by the drop"
+    );
+}
+
+#[test]
+fn the_study_runs_as_serocs_run_and_stays_deterministic() {
+    let f = fixture();
+    let mut ideal = StudyConfig::new(CellConfig::default());
+    ideal.duration = 6.0;
+    let as_run = ideal.clone().as_run(0.012);
+    let human = MotionPath::new(2, &SubjectParams::sample(101), 4, 11);
+    let spec = TrialSpec {
+        predictor: PredictorKind::SemiAdaptive,
+        motion: 2,
+        trial: 0,
+        seed: 5,
+    };
+    let r_ideal = reference_run(&f.model, &f.workcell, &f.models, &ideal).unwrap();
+    let r_run = reference_run(&f.model, &f.workcell, &f.models, &as_run).unwrap();
+    let a = run_trial(
+        spec,
+        &human,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        &as_run,
+        &r_run,
+    )
+    .unwrap();
+    let b = run_trial(
+        spec,
+        &human,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        &as_run,
+        &r_run,
+    )
+    .unwrap();
+    assert_eq!(
+        a, b,
+        "a trial is a pure function of its inputs, with the models too"
+    );
+    let i = run_trial(
+        spec,
+        &human,
+        &f.model,
+        &f.workcell,
+        &f.models,
+        &ideal,
+        &r_ideal,
+    )
+    .unwrap();
+    assert_ne!(
+        a.metrics, i.metrics,
+        "the link and planner models change the trial"
+    );
+    for r in [&a, &i] {
+        assert!(r.metrics.safety.is_finite() && r.metrics.efficiency.is_some_and(|e| e > 0.0));
+        assert!(r.replans > 0);
+    }
+}
