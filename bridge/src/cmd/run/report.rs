@@ -42,12 +42,18 @@ pub(super) fn summary(
         session.telemetry().tick,
         misses
     );
-    println!(
-        "  safety (eq. 11, mean min distance to the tracked human): {:.4} m; minimum {:.4} m; below d_min {:.2} %",
-        m.safety,
-        m.min_distance,
-        100.0 * m.share_below_dmin
-    );
+    if m.frames == 0 {
+        println!(
+            "  safety (eq. 11): not scored (no frame with a tracked human while the session controlled the arm)"
+        );
+    } else {
+        println!(
+            "  safety (eq. 11, mean min distance to the tracked human): {:.4} m; minimum {:.4} m; below d_min {:.2} %",
+            m.safety,
+            m.min_distance,
+            100.0 * m.share_below_dmin
+        );
+    }
     match m.efficiency {
         Some(e) => println!("  efficiency (eq. 12, against the simulated human-free run): {e:.4}"),
         None => {
