@@ -33,24 +33,35 @@
 //! setpoint is re-synchronised to the measured position whenever control (re)starts, and held
 //! within `max_setpoint_lead` of it so a slow arm is never commanded far ahead of where it is.
 //!
-//! Nothing here allocates after [`Cell::new`].
+//! After [`Cell::new`] a step allocates nothing, except a CFS replan solved inside the step
+//! ([`CellConfig::plan_in_tick`]), whose QP solver is built per solve; with `plan_in_tick` off
+//! the replan leaves as a [`PlanRequest`] and no step allocates
+//! (`control/tests/session_no_alloc.rs`).
+//!
+//! The cell's seams are its submodules: `human` (the human gate and the human states the
+//! planners see), `scoring` (the prediction against what happened), `task` (goal progress),
+//! `report` (the telemetry record), `config` (its parameters); the replan trigger is
+//! [`crate::cfs::ReplanTrigger`] and the hand-off [`crate::replan`].
 
 use nalgebra::Vector3;
 
 use crate::cfs::{CfsParamError, CfsPlanner, Plan, PlanSource, ReplanTrigger};
-use crate::predict::{MAX_HORIZON, OnlinePredictor, PredictError, PredictorKind, TrainedModels};
+use crate::predict::{OnlinePredictor, PredictError, TrainedModels};
 use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
-use crate::ssa::{HumanState, MAX_HUMAN_STATES, SafetyController, SsaParamError};
-use crate::telemetry::{
-    LinkTelemetry, MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, Telemetry, TimingTelemetry, fault,
-};
+use crate::ssa::{SafetyController, SsaParamError};
+use crate::telemetry::{LinkTelemetry, Telemetry, TimingTelemetry, fault};
 use crate::workcell::{Waypoint, Workcell};
 
 mod config;
+mod human;
+mod report;
+mod scoring;
+mod task;
 
 pub use config::CellConfig;
 use config::validate;
+use scoring::PredictionScorer;
 
 /// Checks a cell configuration without building a cell (the same checks as [`Cell::new`]).
 pub fn validate_config(cfg: &CellConfig) -> Result<(), CellError> {
@@ -155,9 +166,6 @@ pub struct CellCommand {
     pub hold: bool,
 }
 
-/// Number of predictions kept for scoring against what happened.
-const SCORE_DEPTH: usize = MAX_HORIZON + 1;
-
 /// The closed-loop cell. Build once; call [`Cell::step`] every tick.
 #[derive(Debug)]
 pub struct Cell {
@@ -175,11 +183,7 @@ pub struct Cell {
     last_obs: Option<HumanObservation>,
     last_filtered: Option<(f64, Vector3<f64>)>,
     velocity: Vector3<f64>,
-    // Prediction scoring: predictions by the sample count they were made at, and filtered
-    // positions by sample count, both in rings.
-    samples: u64,
-    past_predictions: [Option<[Vector3<f64>; MAX_HORIZON]>; SCORE_DEPTH],
-    past_filtered: [Vector3<f64>; SCORE_DEPTH],
+    scorer: PredictionScorer,
     // Robot state.
     setpoint: Option<JointVector>,
     last_t: Option<f64>,
@@ -225,9 +229,7 @@ impl Cell {
             last_obs: None,
             last_filtered: None,
             velocity: Vector3::zeros(),
-            samples: 0,
-            past_predictions: [None; SCORE_DEPTH],
-            past_filtered: [Vector3::zeros(); SCORE_DEPTH],
+            scorer: PredictionScorer::new(),
             setpoint: None,
             last_t: None,
             controlling: false,
@@ -343,7 +345,7 @@ impl Cell {
         self.stale_replies
     }
 
-    /// One control tick. Never allocates.
+    /// One control tick. Allocates only for a replan solved in the tick (module docs).
     pub fn step(&mut self, input: &CellInput) -> CellCommand {
         let t = input.t;
         let dt_nominal = self.cfg.period;
@@ -380,69 +382,12 @@ impl Cell {
             self.observe_human(&obs);
         }
 
-        // 2. Human tracking state.
-        let age = self
-            .last_obs
-            .map(|o| t - o.t_capture)
-            .unwrap_or(f64::INFINITY);
-        let mut margin = 0.0;
-        let mut human_lost = false;
-        if self.cfg.require_human || self.last_obs.is_some() {
-            if age > self.cfg.human_lost_after {
-                faults |= fault::HUMAN_LOST;
-                human_lost = self.cfg.require_human || self.last_obs.is_some();
-            } else if age > self.cfg.human_stale_after {
-                faults |= fault::HUMAN_STALE;
-                margin += self.cfg.human_speed_bound * (age - self.cfg.human_stale_after);
-            }
-        }
-
-        // Prediction validity.
-        let mut humans = [HumanState::wrist_at(Vector3::zeros()); MAX_HUMAN_STATES];
-        let mut n_humans = 0;
-        let mut occupancy = [(0.0, HumanState::wrist_at(Vector3::zeros())); MAX_HUMAN_STATES];
-        let prediction_ok = self.prediction_usable();
-        if self.cfg.predictor != PredictorKind::NoPrediction
-            && !prediction_ok
-            && self.last_obs.is_some()
-            && self.predictor.prediction().is_some()
-        {
-            faults |= fault::PREDICTION_INVALID;
-            margin += self.cfg.invalid_prediction_margin;
-        }
-        if let Some(obs) = self.last_obs {
-            let current = HumanState {
-                wrist: obs.wrist,
-                wrist_velocity: self.velocity,
-                elbow: obs.elbow,
-                elbow_velocity: self.velocity,
-                margin,
-                time_ahead: 0.0,
-            };
-            humans[0] = current;
-            occupancy[0] = (obs.t_capture, current);
-            n_humans = 1;
-            if prediction_ok && let Some(p) = self.predictor.prediction() {
-                let step = self.cfg.predict.sample_period;
-                let mut prev = obs.wrist;
-                for i in 0..p.horizon.min(MAX_HUMAN_STATES - 1) {
-                    let at = p.t + (i + 1) as f64 * step;
-                    let sigma = if p.has_uncertainty { p.std_dev[i] } else { 0.0 };
-                    let state = HumanState {
-                        wrist: p.points[i],
-                        wrist_velocity: (p.points[i] - prev) / step,
-                        elbow: None,
-                        elbow_velocity: Vector3::zeros(),
-                        margin: margin + self.cfg.uncertainty_sigmas * sigma,
-                        time_ahead: (at - t).max(1e-6),
-                    };
-                    prev = p.points[i];
-                    humans[n_humans] = state;
-                    occupancy[n_humans] = (at, state);
-                    n_humans += 1;
-                }
-            }
-        }
+        // 2. Human tracking state: stale or lost, the margin, the current and predicted
+        //    human states for the safety controller and the planner.
+        let view = self.human_view(t);
+        faults |= view.faults;
+        let (margin, human_lost, n_humans) = (view.margin, view.lost, view.len);
+        let (humans, occupancy) = (view.states, view.occupancy);
 
         // Robot state and link.
         let fresh = input
@@ -565,188 +510,5 @@ impl Cell {
         self.telemetry.plan.replanned = replanned;
         self.telemetry.human.margin = margin;
         self.finish(t, faults, q, Some(state.qd), sp, u, hold, Some(state.age))
-    }
-
-    /// Fills the rest of the telemetry and returns the command.
-    #[allow(clippy::too_many_arguments)]
-    fn finish(
-        &mut self,
-        t: f64,
-        faults: u32,
-        q: JointVector,
-        qd: Option<JointVector>,
-        q_cmd: JointVector,
-        qd_cmd: JointVector,
-        hold: bool,
-        state_age: Option<f64>,
-    ) -> CellCommand {
-        self.model.forward_kinematics(&q, &mut self.poses);
-        let flange = self
-            .model
-            .frame_pose(&self.poses, self.flange.0, &self.flange.1)
-            .translation
-            .vector;
-        let target = self.waypoints[self.phase].flange_position;
-        let r = &mut self.telemetry.robot;
-        r.q = q.into();
-        r.qd = qd.unwrap_or_else(JointVector::zeros).into();
-        r.q_cmd = q_cmd.into();
-        r.qd_cmd = qd_cmd.into();
-        r.state_age = state_age.unwrap_or(f64::INFINITY);
-        r.flange = flange;
-        r.target_distance = (flange - target).norm();
-        r.task_phase = self.phase as u32;
-        r.task_cycles = self.task_cycles;
-        if hold {
-            let s = &mut self.telemetry.safety;
-            s.intervened = false;
-            s.fallback = false;
-            s.active_constraints = 0;
-        }
-        let h = &mut self.telemetry.human;
-        h.age = self
-            .last_obs
-            .map(|o| t - o.t_capture)
-            .unwrap_or(f64::INFINITY);
-        self.telemetry.faults.update(faults);
-        CellCommand {
-            q: q_cmd,
-            qd: qd_cmd,
-            hold,
-        }
-    }
-
-    fn observe_human(&mut self, obs: &HumanObservation) {
-        let h = &mut self.telemetry.human;
-        let finite = obs.wrist.iter().all(|v| v.is_finite())
-            && obs.t_capture.is_finite()
-            && obs.elbow.is_none_or(|e| e.iter().all(|v| v.is_finite()));
-        let in_order = self.last_obs.is_none_or(|o| obs.t_capture > o.t_capture);
-        if !finite || !in_order {
-            h.rejected += 1;
-            return;
-        }
-        h.observations += 1;
-        h.tracked = true;
-        h.wrist_raw = obs.wrist;
-        h.elbow = obs.elbow;
-        h.action = obs.action;
-        self.last_obs = Some(*obs);
-        let outcome = self.predictor.observe(obs.t_capture, obs.wrist, obs.action);
-        if outcome == crate::predict::ObserveOutcome::Rejected {
-            h.rejected += 1;
-            return;
-        }
-        let filtered = self.predictor.filtered();
-        h.wrist_filtered = filtered;
-        if let Some(f) = filtered {
-            // Velocity from consecutive filtered samples; reset across gaps.
-            let period = self.cfg.predict.sample_period;
-            self.velocity = match self.last_filtered {
-                Some((tp, fp)) if obs.t_capture - tp < 1.5 * period => {
-                    (f - fp) / (obs.t_capture - tp)
-                }
-                _ => Vector3::zeros(),
-            };
-            self.last_filtered = Some((obs.t_capture, f));
-            h.velocity = self.velocity;
-            self.score_prediction(f);
-        }
-        self.update_prediction_telemetry();
-    }
-
-    /// Records the filtered position, scores the prediction made M samples ago against the M
-    /// filtered positions since, and remembers the newest prediction.
-    fn score_prediction(&mut self, filtered: Vector3<f64>) {
-        let m = self.cfg.predict.future;
-        self.samples += 1;
-        let k = self.samples as usize;
-        self.past_filtered[k % SCORE_DEPTH] = filtered;
-        let mut error = None;
-        if k > m
-            && let Some(old) = self.past_predictions[(k - m) % SCORE_DEPTH]
-        {
-            let sum: f64 = (0..m)
-                .map(|i| (old[i] - self.past_filtered[(k - m + 1 + i) % SCORE_DEPTH]).norm())
-                .sum();
-            error = Some(sum / m as f64);
-        }
-        self.telemetry.prediction.realised_error = error;
-        self.past_predictions[k % SCORE_DEPTH] = self.predictor.prediction().map(|p| p.points);
-    }
-
-    fn update_prediction_telemetry(&mut self) {
-        let usable = self.prediction_usable();
-        let p = &mut self.telemetry.prediction;
-        p.step = self.cfg.predict.sample_period;
-        match self.predictor.prediction() {
-            Some(pred) => {
-                let n = pred.horizon.min(MAX_PREDICTION_STEPS);
-                p.horizon = n;
-                p.points[..n].copy_from_slice(&pred.points[..n]);
-                p.std_dev[..n].copy_from_slice(&pred.std_dev[..n]);
-                p.has_uncertainty = pred.has_uncertainty;
-            }
-            None => p.horizon = 0,
-        }
-        p.valid = usable;
-    }
-
-    /// A prediction is used when it exists, is finite and stays within reach of the human.
-    fn prediction_usable(&self) -> bool {
-        let (Some(p), Some(obs)) = (self.predictor.prediction(), self.last_obs) else {
-            return false;
-        };
-        p.points().iter().all(|x| {
-            x.iter().all(|v| v.is_finite())
-                && (x - obs.wrist).norm() <= self.cfg.prediction_max_jump
-        }) && p.std_dev[..p.horizon].iter().all(|s| s.is_finite())
-    }
-
-    /// Moves to the next waypoint after dwelling at a reached one.
-    fn advance_task(&mut self, t: f64, state: &MeasuredState) {
-        let goal = self.waypoints[self.phase].q;
-        let reached = (state.q - goal).amax() <= self.cfg.goal_tolerance && state.qd.amax() <= 0.05;
-        if !reached {
-            self.dwell_since = None;
-            return;
-        }
-        let since = *self.dwell_since.get_or_insert(t);
-        if t - since < self.cfg.dwell {
-            return;
-        }
-        self.dwell_since = None;
-        if self.phase + 1 == self.waypoints.len() {
-            self.task_cycles += 1;
-            self.first_cycle_done_at.get_or_insert(t);
-            // The sequence starts and ends at idle: go round again from the first target.
-            self.phase = 1;
-        } else {
-            self.phase += 1;
-        }
-    }
-
-    fn record_plan(&mut self, iterations: usize, converged: bool) {
-        let plan = *self.cfs.current();
-        let tp = &mut self.telemetry.plan;
-        tp.revision += 1;
-        tp.replans += 1;
-        tp.t0 = plan.t0;
-        tp.dt = plan.dt;
-        tp.converged = converged;
-        tp.iterations = iterations as u32;
-        tp.cost = plan.cost;
-        let pts = plan.points();
-        let n = pts.len().min(MAX_PLAN_POINTS);
-        tp.len = n;
-        for (i, qp) in pts.iter().take(n).enumerate() {
-            self.model.forward_kinematics(qp, &mut self.poses);
-            tp.q[i] = (*qp).into();
-            tp.flange[i] = self
-                .model
-                .frame_pose(&self.poses, self.flange.0, &self.flange.1)
-                .translation
-                .vector;
-        }
     }
 }
