@@ -8,11 +8,14 @@
 //!
 //! The kinematic calls ([`RobotModel::forward_kinematics`], [`RobotModel::point_jacobian`],
 //! [`RobotModel::frame_jacobian`]) write into caller-owned fixed-size values and never allocate,
-//! so they can run every control cycle.
+//! so they can run every control cycle. [`flange_ik`] (damped least squares on the same
+//! Jacobian) turns a flange pose or position into joint targets once, when a task is loaded.
 
+mod ik;
 mod kinematics;
 mod model;
 
+pub use ik::{IkError, IkGoal, IkOptions, IkSolution, flange_ik};
 pub use kinematics::LinkPoses;
 pub use model::{JointLimits, LinkCapsule, ModelError, RobotModel};
 
