@@ -14,10 +14,12 @@
 //!   network by SGD, the semi-adaptable network), plus the no-prediction baseline.
 //! - [`data`]: trajectory data sets: the documented CSV format, the human_assembly loader and
 //!   the synthetic generator of the paper's four right-wrist motions.
-//! - [`robot`]: the arm read from URDF, forward kinematics and geometric Jacobians.
+//! - [`robot`]: the arm read from URDF, forward kinematics, geometric Jacobians and the IK.
 //! - [`geometry`]: link capsules, the human body, workcell boxes and their distances.
 //! - [`ssa`]: the safe set algorithm, the short-term safety controller run every cycle.
 //! - [`cfs`]: the convex feasible set planner, the long-term trajectory planner.
+//! - [`task`]: the robot's task as data (joint or Cartesian goals, dwell, repeat), read from a
+//!   TOML task file, resolved to joint targets by IK, and followed tick by tick.
 //! - [`workcell`]: the workcell obstacles and the fetching task of the experiment.
 //! - [`motion`]: the joint motion model shared by the simulated controller and the study.
 //! - [`sim`]: the simulated human and the Kinect-like tracker of the study.
@@ -39,5 +41,6 @@ pub mod robot;
 pub mod sim;
 pub mod ssa;
 pub mod study;
+pub mod task;
 pub mod telemetry;
 pub mod workcell;
