@@ -1382,6 +1382,31 @@ dwell_s = 0.5
     }
 
     #[test]
+    fn the_documented_example_task_file_resolves() {
+        // docs/planners.md, "Task files": the example a lab starts from must work as written.
+        let doc = include_str!("../../docs/planners.md");
+        let section = &doc[doc.find("### Task files").expect("section")..];
+        let start = section.find("```toml\n").expect("toml block") + "```toml\n".len();
+        let block = &section[start..start + section[start..].find("```").unwrap()];
+        let task = Task::from_toml_str(block, "planners.md").unwrap();
+        assert_eq!(task.goals.len(), 4);
+        assert!(matches!(
+            task.goals[2].target,
+            GoalTarget::Cartesian {
+                orientation: Orientation::Rpy(_),
+                ..
+            }
+        ));
+        let m = model();
+        let resolved = task.resolve(&m).unwrap();
+        let (link, off) = m.flange();
+        for g in &resolved.goals()[1..] {
+            let p = m.frame_pose(&m.fk(&g.q), link, &off).translation.vector;
+            assert!((p - g.flange_position).norm() < 1e-6, "{}: {p:?}", g.name);
+        }
+    }
+
+    #[test]
     fn tasks_built_in_code_are_validated_by_resolve() {
         let mut task = Task::fetch();
         task.goals[2].dwell_s = f64::NAN;

@@ -66,8 +66,8 @@ pub struct IkOptions {
     /// Largest change of any joint in one iteration, rad, > 0.
     pub max_step: f64,
     /// Further starts tried when the seed does not lead to a solution (see [`flange_ik`]); 0
-    /// makes the solve purely local. The default, 64, solves every one of 400 random reachable
-    /// LR Mate poses from a random seed in the tests (32 leave one of them unsolved).
+    /// makes the solve purely local. The default, 64, solves each of the tests' 200 random
+    /// reachable LR Mate poses from a random seed (with 32, one of them stays unsolved).
     pub restarts: usize,
 }
 
