@@ -84,8 +84,11 @@ pub enum WorkcellError {
 pub struct Workcell {
     /// Static boxes: table, Disk fixture, RAM fixture.
     pub obstacles: Vec<BoxObstacle>,
-    /// The fetching task.
+    /// The fetching task's named poses.
     pub task: FetchTask,
+    /// The task the robot performs: by default the shipped fetching task ([`Task::fetch`]);
+    /// `serocs run`'s `task.file` replaces it with a lab's own.
+    pub resolved_task: ResolvedTask,
 }
 
 impl Workcell {
@@ -101,8 +104,13 @@ impl Workcell {
         for o in &obstacles {
             o.validate().map_err(WorkcellError::BadObstacle)?;
         }
-        let task = FetchTask::from_resolved(&Task::fetch().resolve(model)?)?;
-        Ok(Self { obstacles, task })
+        let resolved_task = Task::fetch().resolve(model)?;
+        let task = FetchTask::from_resolved(&resolved_task)?;
+        Ok(Self {
+            obstacles,
+            task,
+            resolved_task,
+        })
     }
 
     /// Smallest signed distance between the robot's capsules at `q` and the static boxes, m.

@@ -39,8 +39,9 @@
 //! (`control/tests/session_no_alloc.rs`).
 //!
 //! The cell's seams are its submodules: `human` (the human gate and the human states the
-//! planners see), `scoring` (the prediction against what happened), `task` (goal progress),
-//! `report` (the telemetry record), `config` (its parameters); the replan trigger is
+//! planners see), `scoring` (the prediction against what happened), `report` (the telemetry
+//! record), `config` (its parameters); the task's progress is [`crate::task::TaskProgress`]
+//! (the task is data: `docs/tasks/fetch.toml`), the replan trigger
 //! [`crate::cfs::ReplanTrigger`] and the hand-off [`crate::replan`].
 
 use nalgebra::Vector3;
@@ -50,6 +51,7 @@ use crate::predict::{OnlinePredictor, PredictError, TrainedModels};
 use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
 use crate::ssa::{SafetyController, SsaParamError};
+use crate::task::{SETTLE_SPEED, TaskProgress};
 use crate::telemetry::{LinkTelemetry, Telemetry, TimingTelemetry, fault};
 use crate::workcell::{Waypoint, Workcell};
 
@@ -57,7 +59,6 @@ mod config;
 mod human;
 mod report;
 mod scoring;
-mod task;
 
 pub use config::CellConfig;
 use config::validate;
@@ -171,7 +172,7 @@ pub struct CellCommand {
 pub struct Cell {
     cfg: CellConfig,
     model: RobotModel,
-    waypoints: [Waypoint; 5],
+    task: TaskProgress,
     predictor: OnlinePredictor,
     ssa: SafetyController,
     cfs: CfsPlanner,
@@ -188,10 +189,6 @@ pub struct Cell {
     setpoint: Option<JointVector>,
     last_t: Option<f64>,
     controlling: bool,
-    phase: usize,
-    dwell_since: Option<f64>,
-    task_cycles: u32,
-    first_cycle_done_at: Option<f64>,
     // Planning outside the tick (`plan_in_tick == false`).
     plan_request: Option<PlanRequest>,
     requests_issued: u64,
@@ -218,7 +215,7 @@ impl Cell {
         let flange = model.flange();
         let telemetry = Telemetry::empty(cfg.predictor.name());
         Ok(Self {
-            waypoints: workcell.task.sequence(),
+            task: TaskProgress::new(&workcell.resolved_task),
             predictor,
             ssa,
             cfs,
@@ -233,10 +230,6 @@ impl Cell {
             setpoint: None,
             last_t: None,
             controlling: false,
-            phase: 0,
-            dwell_since: None,
-            task_cycles: 0,
-            first_cycle_done_at: None,
             plan_request: None,
             requests_issued: 0,
             reply_accepted: 0,
@@ -268,14 +261,19 @@ impl Cell {
         self.cfs.current()
     }
 
-    /// The task waypoint being pursued.
-    pub fn current_waypoint(&self) -> &Waypoint {
-        &self.waypoints[self.phase]
+    /// The task goal being pursued.
+    pub fn current_waypoint(&self) -> Waypoint {
+        self.task.goal().waypoint()
+    }
+
+    /// The task's progress (goal, dwell, passes).
+    pub fn task(&self) -> &TaskProgress {
+        &self.task
     }
 
     /// Time at which the first full pass of the fetching task completed.
     pub fn first_cycle_done_at(&self) -> Option<f64> {
-        self.first_cycle_done_at
+        self.task.first_cycle_done_at()
     }
 
     /// Forward kinematics of the measured joints of the last tick (what `finish` computed for
@@ -307,7 +305,7 @@ impl Cell {
             return;
         }
         let outcome = &reply.outcome;
-        let goal = self.model.limits().clamp(&self.waypoints[self.phase].q);
+        let goal = self.model.limits().clamp(&self.task.goal().q);
         let usable = matches!(
             outcome.source,
             PlanSource::Converged | PlanSource::LastFeasibleIterate
@@ -430,8 +428,14 @@ impl Cell {
         }
 
         // Task progress.
-        self.advance_task(t, &state);
-        let goal = self.waypoints[self.phase].q;
+        self.task.update(
+            t,
+            &state.q,
+            &state.qd,
+            self.cfg.goal_tolerance,
+            SETTLE_SPEED,
+        );
+        let goal = self.task.goal().q;
 
         // 3. T3 long term: replan on a new goal or a close human.
         let last_min = self.telemetry.safety.min_distance;

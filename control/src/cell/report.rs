@@ -26,7 +26,7 @@ impl Cell {
             .frame_pose(&self.poses, self.flange.0, &self.flange.1)
             .translation
             .vector;
-        let target = self.waypoints[self.phase].flange_position;
+        let target = self.task.goal().flange_position;
         let r = &mut self.telemetry.robot;
         r.q = q.into();
         r.qd = qd.unwrap_or_else(JointVector::zeros).into();
@@ -35,8 +35,8 @@ impl Cell {
         r.state_age = state_age.unwrap_or(f64::INFINITY);
         r.flange = flange;
         r.target_distance = (flange - target).norm();
-        r.task_phase = self.phase as u32;
-        r.task_cycles = self.task_cycles;
+        r.task_phase = self.task.goal_index() as u32;
+        r.task_cycles = self.task.cycles();
         if hold {
             let s = &mut self.telemetry.safety;
             s.intervened = false;
