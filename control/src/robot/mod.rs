@@ -3,8 +3,8 @@
 //!
 //! Nothing about a particular robot is hard-coded here: joint origins, axes, position and
 //! velocity limits and the collision capsules all come from the URDF
-//! (`control/urdf/lrmate200id7l.urdf` for the FANUC LR Mate 200iD/7L). Another serial 6-DOF
-//! URDF works by changing the file.
+//! (`control/urdf/lrmate200id7l.urdf` for the FANUC LR Mate 200iD/7L, embedded in the crate as
+//! [`LRMATE200ID7L_URDF`]). Another serial 6-DOF URDF works by changing the file.
 //!
 //! The kinematic calls ([`RobotModel::forward_kinematics`], [`RobotModel::point_jacobian`],
 //! [`RobotModel::frame_jacobian`]) write into caller-owned fixed-size values and never allocate,
@@ -15,6 +15,11 @@ mod model;
 
 pub use kinematics::LinkPoses;
 pub use model::{JointLimits, LinkCapsule, ModelError, RobotModel};
+
+/// The URDF of the FANUC LR Mate 200iD/7L (`control/urdf/lrmate200id7l.urdf`), compiled into
+/// the crate so that a program built on it runs without its source tree (a copied or
+/// `cargo install`ed binary finds no build-time path). [`RobotModel::lrmate200id7l`] parses it.
+pub const LRMATE200ID7L_URDF: &str = include_str!("../../urdf/lrmate200id7l.urdf");
 
 /// Number of joints of the arm. The control code is written for 6-DOF serial arms
 /// (the LR Mate 200iD/7L and most industrial arms); [`RobotModel`] rejects any other chain.

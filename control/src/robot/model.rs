@@ -292,6 +292,17 @@ impl RobotModel {
         Self::from_urdf_str(&text)
     }
 
+    /// The FANUC LR Mate 200iD/7L of the experiment, from the embedded
+    /// [`LRMATE200ID7L_URDF`](super::LRMATE200ID7L_URDF).
+    ///
+    /// # Panics
+    /// Never in a build whose tests pass: the embedded URDF is fixed at compile time and
+    /// `lrmate200id7l_loads` parses it, so a failure here is a broken build, not bad input.
+    pub fn lrmate200id7l() -> Self {
+        Self::from_urdf_str(super::LRMATE200ID7L_URDF)
+            .expect("the embedded LR Mate 200iD/7L URDF is valid (tested)")
+    }
+
     /// Parses and validates URDF text.
     pub fn from_urdf_str(text: &str) -> Result<Self, ModelError> {
         let robot =
@@ -445,5 +456,20 @@ impl RobotModel {
     /// The flange frame: the URDF link `flange` if present, else the tip link of the chain.
     pub fn flange(&self) -> (usize, Isometry3<f64>) {
         self.frame("flange").unwrap_or((DOF, Isometry3::identity()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lrmate200id7l_loads() {
+        // `RobotModel::lrmate200id7l` panics on a broken embedded URDF: this is the check that
+        // keeps that panic unreachable.
+        let m = RobotModel::lrmate200id7l();
+        assert_eq!(m.joint_names()[DOF - 1], "joint_6");
+        assert_eq!(m.joint_names()[0], "joint_1");
+        assert_eq!(m.frame("tool0").map(|f| f.0), Some(DOF));
     }
 }
