@@ -1,0 +1,219 @@
+//! `serocs experiment`: the closed-loop study of §IV in simulation — every predictor and the
+//! no-prediction baseline drive the same SERoCS robot next to the same simulated humans, 4
+//! motions × 20 trials each (400 trials), scored with the metrics of §IV-E. Writes the Table II
+//! counterpart, the Fig. 5 score map and a Fig. 4 counterpart to `docs/results/`.
+//!
+//! `--sweep` instead varies one parameter at a time (λ1, the horizon M, the control rate, the
+//! sensing noise) over a smaller set of trials, and plots safety and efficiency against it.
+
+mod report;
+mod study;
+mod sweep;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Context as _;
+use serocs_control::cell::CellConfig;
+use serocs_control::data::synthetic::{MOTIONS, paper_split};
+use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
+use serocs_control::robot::RobotModel;
+use serocs_control::sim::recorded::RecordedHuman;
+use serocs_control::study::{StudyConfig, reference_run};
+use serocs_control::workcell::Workcell;
+
+use super::train::progress_bar;
+use report::{print_table, write_report};
+use study::{Summary, bar, run_all, summarise};
+
+/// Arguments of `serocs experiment`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Args {
+    /// Trials per motion and condition (the paper: 20).
+    #[arg(long, default_value_t = 20)]
+    trials: u32,
+    /// Length of a trial, seconds.
+    #[arg(long, default_value_t = 16.0)]
+    duration: f64,
+    /// Control loop rate, Hz (the paper's system ran at about 20 Hz).
+    #[arg(long, default_value_t = 125.0)]
+    rate_hz: f64,
+    /// Per-axis tracker noise, metres.
+    #[arg(long, default_value_t = 0.015)]
+    noise: f64,
+    /// Tracker latency, seconds.
+    #[arg(long, default_value_t = 0.06)]
+    latency: f64,
+    /// Base seed of the trials (every trial's own seed is derived from it and recorded).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Cell preset: `product` (uncertainty margins on) or `paper` (the paper's recipe: no
+    /// uncertainty margin).
+    #[arg(long, default_value = "product")]
+    preset: String,
+    /// A model file from `serocs train`; without it the models are trained on the shipped
+    /// synthetic training set first.
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// URDF of the arm.
+    #[arg(long)]
+    urdf: Option<PathBuf>,
+    /// Where to write the report (figures go beside it).
+    #[arg(long, default_value = "docs/results/experiment.md")]
+    out: PathBuf,
+    /// Recorded humans instead of the synthetic ones: a CSV file in the documented format, or a
+    /// human_assembly directory. Each trajectory is one trial per condition, placed into the
+    /// robot frame by the documented transform (`control::sim::recorded`).
+    #[arg(long)]
+    recorded: Option<PathBuf>,
+    /// Frame rate assumed for human_assembly recordings (undocumented upstream), Hz.
+    #[arg(long, default_value_t = serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ)]
+    frame_rate: f64,
+    /// Run the parameter sweep instead of the study.
+    #[arg(long)]
+    sweep: bool,
+    /// Trials per motion in each sweep point.
+    #[arg(long, default_value_t = 3)]
+    sweep_trials: u32,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The URDF shipped with the workspace.
+pub(crate) fn default_urdf() -> PathBuf {
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../control/urdf/lrmate200id7l.urdf"
+    ))
+}
+
+/// Models from a file, or trained on the shipped synthetic set with a progress bar.
+pub(crate) fn models(
+    path: Option<&Path>,
+    cfg: &PredictConfig,
+    quiet: bool,
+) -> anyhow::Result<TrainedModels> {
+    if let Some(p) = path {
+        return TrainedModels::load(p)
+            .with_context(|| format!("loading models from {}", p.display()));
+    }
+    let (train_set, _) = paper_split(1.0 / cfg.sample_period);
+    let mut progress = progress_bar("training", quiet);
+    Ok(train(&train_set, cfg, &mut progress)?)
+}
+
+struct Setup {
+    model: RobotModel,
+    workcell: Workcell,
+    models: TrainedModels,
+    /// Recorded humans (one trial each), or `None` for the synthetic subjects.
+    recorded: Option<Vec<RecordedHuman>>,
+}
+
+/// Loads recorded humans: a directory is a human_assembly set (camera optical frame), a file
+/// a CSV trajectory set (already z-up). Returns the humans and a line for the report.
+fn load_recorded(path: &Path, frame_rate: f64) -> anyhow::Result<(Vec<RecordedHuman>, String)> {
+    let loaded = serocs_bridge::human_feed::load_recording(
+        path,
+        frame_rate,
+        serocs_bridge::human_feed::PlacementKind::Auto,
+        serocs_control::data::synthetic::REST,
+    )?;
+    Ok((loaded.humans, format!("Humans: {}.", loaded.description)))
+}
+
+fn study_config(args: &Args, cell: CellConfig) -> StudyConfig {
+    let mut cfg = StudyConfig::new(cell);
+    cfg.duration = args.duration;
+    cfg.cell.period = 1.0 / args.rate_hz;
+    cfg.sensor.noise_std = args.noise;
+    cfg.sensor.latency = args.latency;
+    cfg
+}
+
+fn cell_preset(name: &str) -> anyhow::Result<CellConfig> {
+    match name {
+        "product" => Ok(CellConfig::default()),
+        "paper" => Ok(CellConfig {
+            uncertainty_sigmas: 0.0,
+            ..CellConfig::default()
+        }),
+        other => anyhow::bail!("--preset: unknown preset `{other}` (known: product, paper)"),
+    }
+}
+
+/// Runs the command.
+pub(crate) fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(
+        args.rate_hz > 0.0,
+        "--rate-hz must be > 0, got {}",
+        args.rate_hz
+    );
+    anyhow::ensure!(
+        args.duration > 1.0,
+        "--duration must be > 1 s, got {}",
+        args.duration
+    );
+    let urdf = args.urdf.clone().unwrap_or_else(default_urdf);
+    let model =
+        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let workcell = Workcell::experiment(&model)?;
+    let cell = cell_preset(&args.preset)?;
+    let models = models(args.model.as_deref(), &cell.predict, args.quiet)?;
+    let (recorded, humans_line) = match &args.recorded {
+        Some(p) => {
+            let (h, line) = load_recorded(p, args.frame_rate)?;
+            (Some(h), Some(line))
+        }
+        None => (None, None),
+    };
+    let setup = Setup {
+        model,
+        workcell,
+        models,
+        recorded,
+    };
+    if args.sweep {
+        return sweep::sweep(&args, &setup, cell);
+    }
+    let cfg = study_config(&args, cell);
+    let started = Instant::now();
+    let reference = reference_run(&setup.model, &setup.workcell, &setup.models, &cfg)?;
+    let total = PredictorKind::ALL.len() as u64 * u64::from(MOTIONS) * u64::from(args.trials); // set exactly in run_all
+    let pb = bar(total, "study", args.quiet);
+    let results = run_all(
+        &setup,
+        &cfg,
+        &reference,
+        &PredictorKind::ALL,
+        args.trials,
+        args.seed,
+        &pb,
+    )?;
+    pb.finish_and_clear();
+    let wall = started.elapsed().as_secs_f64();
+    let summaries: Vec<Summary> = PredictorKind::ALL
+        .iter()
+        .map(|&k| summarise(&results, k))
+        .collect();
+    print_table(&summaries);
+    eprintln!(
+        "{} trials in {wall:.1} s on {} threads ({:.1} trials/s)",
+        results.len(),
+        rayon::current_num_threads(),
+        results.len() as f64 / wall
+    );
+    write_report(
+        &args,
+        &cfg,
+        &reference,
+        &results,
+        &summaries,
+        wall,
+        humans_line.as_deref(),
+    )?;
+    eprintln!("wrote {}", args.out.display());
+    Ok(())
+}
