@@ -83,6 +83,16 @@ impl Default for ControllerConfig {
     }
 }
 
+/// `[robot]`: the arm's kinematic and collision model.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobotConfig {
+    /// URDF of the arm (a serial 6-DOF chain; expand a `.xacro` first). Its text is also the
+    /// ROS `robot_description`. Default empty: the FANUC LR Mate 200iD/7L URDF compiled into
+    /// the binary.
+    pub urdf: PathBuf,
+}
+
 /// Where the human's wrist observations come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -176,9 +186,14 @@ pub struct PredictorConfig {
     /// best model).
     #[serde(with = "predictor_kind_name")]
     pub kind: PredictorKind,
-    /// Model file written by `serocs train`. Default empty: the models are trained at start-up
-    /// on the shipped synthetic set.
+    /// Model file written by `serocs train`. Default empty: the pre-trained model shipped in
+    /// the binary (N = M = 3 at 20 Hz), or a training at start-up when `train_at_start`.
     pub model: PathBuf,
+    /// Train the models at start-up on the shipped synthetic set (13–19 s before the node is
+    /// live) instead of using the shipped pre-trained model; needed when `past`, `future` or
+    /// `rates.human_hz` differ from the shipped model's and no `model` file is given.
+    /// Ignored when `model` is set. Default false.
+    pub train_at_start: bool,
     /// Past observations N fed to the predictor, samples. Default 3 (the paper).
     pub past: usize,
     /// Predicted future steps M, samples, in [1, MAX_PREDICTION_STEPS = 8]. Default 3 (the paper).
@@ -194,6 +209,7 @@ impl Default for PredictorConfig {
         Self {
             kind: PredictorKind::SemiAdaptive,
             model: PathBuf::new(),
+            train_at_start: false,
             past: 3,
             future: 3,
             lambda1: 0.998,
@@ -490,6 +506,8 @@ impl Default for RunSection {
 pub struct RunConfig {
     /// `[controller]`.
     pub controller: ControllerConfig,
+    /// `[robot]`.
+    pub robot: RobotConfig,
     /// `[human]`.
     pub human: HumanConfig,
     /// `[predictor]`.
@@ -720,8 +738,9 @@ impl RunConfig {
 }
 
 /// The section names, in file order.
-pub const SECTIONS: [&str; 11] = [
+pub const SECTIONS: [&str; 12] = [
     "controller",
+    "robot",
     "human",
     "predictor",
     "ssa",

@@ -2,11 +2,13 @@
 //!
 //! Everything in serocs that touches the outside world: the FANUC simple_message link and its
 //! simulated controller, LCM telemetry, the ROS 1 shim, MCAP recording, the real-time helpers
-//! and the planner thread of `serocs run`, and the plots and reports of the studies.
+//! and the planner thread of `serocs run`, the run-time assets compiled into the binary (the
+//! robot model, the shipped pre-trained model), and the plots and reports of the studies.
 //!
 //! Protocols are written sans-IO (types → codec → state machine taking `now`) with a thin
 //! transport over std sockets and threads on top.
 
+pub mod assets;
 pub mod config;
 pub mod drill;
 pub mod fanuc;

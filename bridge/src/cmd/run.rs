@@ -1,8 +1,9 @@
 //! `serocs run`: the whole system in one command.
 //!
 //! With no arguments: the simulated FANUC controller in-process on loopback, a simulated
-//! human performing the four motions, the semi-adaptable predictor (trained at start-up from
-//! the shipped synthetic set unless a model file is given), the cell at the configured rate,
+//! human performing the four motions, the semi-adaptable predictor (the pre-trained model
+//! shipped in the binary unless a model file or a training at start-up is configured, see
+//! `serocs_bridge::assets`), the cell at the configured rate,
 //! LCM telemetry, the ROS 1 node (joins a master when one is reachable), MCAP recording, a live
 //! status line, and the session's safety, efficiency and prediction error at the end.
 //!
@@ -18,6 +19,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
 use nalgebra::Vector3;
+use serocs_bridge::assets::{self, ModelSource, RobotAsset};
 use serocs_bridge::config::{ControllerMode, Endianness, HumanSource, RunConfig};
 use serocs_bridge::drill::{Capabilities, Drill, DrillTargets, Injection};
 use serocs_bridge::fanuc::client::{FanucClient, FanucClientConfig};
@@ -43,7 +45,7 @@ use serocs_control::study::{StudyConfig, reference_run};
 use serocs_control::telemetry::{TimingTelemetry, fault};
 use serocs_control::workcell::Workcell;
 
-use super::experiment::{default_urdf, models};
+use super::train::progress_bar;
 
 /// Arguments of `serocs run`.
 #[derive(Debug, clap::Args)]
@@ -154,14 +156,16 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         .context("installing SIGINT/SIGTERM handlers")?;
 
     // The robot, the workcell and the models.
-    let urdf = default_urdf();
-    let model =
-        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let robot = RobotAsset::load(&cfg.robot.urdf, "robot.urdf")?;
+    let model = robot.model.clone();
     let workcell = Workcell::experiment(&model)?;
     let cell_cfg = cell_config(&cfg, kind);
-    let model_file =
-        (!cfg.predictor.model.as_os_str().is_empty()).then(|| cfg.predictor.model.clone());
-    let trained = models(model_file.as_deref(), &cell_cfg.predict, args.quiet)?;
+    let trained = assets::load_models(
+        ModelSource::of(&cfg.predictor.model, cfg.predictor.train_at_start),
+        "predictor.model",
+        &cell_cfg.predict,
+        &mut progress_bar("training", args.quiet),
+    )?;
 
     // Efficiency needs the human-free reference of the same task (eq. 12): simulate it.
     let mut study = StudyConfig::new(cell_cfg.clone());
@@ -224,7 +228,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         None
     };
     let ros = if cfg.ros.enabled {
-        start_ros(&cfg, &model)
+        start_ros(&cfg, &model, &robot.urdf)
     } else {
         None
     };
@@ -642,6 +646,7 @@ fn open_human_feed(
 fn start_ros(
     cfg: &RunConfig,
     model: &RobotModel,
+    robot_description: &str,
 ) -> Option<serocs_bridge::ros1::bridge_thread::Ros1Bridge> {
     use serocs_bridge::ros1::bridge_thread::{Ros1Bridge, Ros1BridgeConfig};
     use serocs_bridge::ros1::node::NodeOptions;
@@ -657,7 +662,7 @@ fn start_ros(
     bc.telemetry.joint_names = model.joint_names().to_vec();
     bc.link_frames = serocs_bridge::ros1::robot_frames::link_frames(model);
     bc.static_frames = serocs_bridge::ros1::robot_frames::fixed_frames(model);
-    bc.robot_description = std::fs::read_to_string(default_urdf()).ok();
+    bc.robot_description = Some(robot_description.to_string());
     bc.wrist_topic = cfg.human.topic.clone();
     bc.wrist_frame = cfg.human.frame.clone();
     match Ros1Bridge::start(bc) {
@@ -685,5 +690,17 @@ mod tests {
         assert_eq!(c.state_stale_after, cell.state_stale_after);
         assert_eq!(c.cfs.horizon, RunConfig::default().cfs.horizon);
         assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
+    }
+
+    #[test]
+    fn the_default_configuration_starts_on_the_shipped_model() {
+        // Without this, `serocs run` with no configuration would refuse to start (or, before
+        // the model was shipped, train for 13–19 s).
+        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
+        let shipped = assets::shipped_models().unwrap();
+        assert_eq!(
+            assets::training_differences(&shipped.config, &c.predict),
+            vec![]
+        );
     }
 }

@@ -114,6 +114,15 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     }
     k.in_range("controller.speed_override", ctl.speed_override, 0.0, 1.0);
 
+    // Empty is the embedded URDF; a named file must exist (its contents are checked when the
+    // model is built, by `assets::RobotAsset::load`, naming this key too).
+    if !c.robot.urdf.as_os_str().is_empty() && !c.robot.urdf.is_file() {
+        k.fail(
+            "robot.urdf",
+            format!("no URDF file at `{}`", c.robot.urdf.display()),
+        );
+    }
+
     let h = &c.human;
     match h.source {
         HumanSource::Ros => {
@@ -168,8 +177,8 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     }
 
     let p = &c.predictor;
-    // An empty `predictor.model` is valid for every kind: `serocs run` then trains the models
-    // at start-up on the shipped synthetic set. A named file must exist.
+    // An empty `predictor.model` is valid for every kind: `serocs run` then uses the shipped
+    // model (or trains at start-up, `predictor.train_at_start`). A named file must exist.
     if !p.model.as_os_str().is_empty() && !p.model.is_file() {
         k.fail(
             "predictor.model",
@@ -361,6 +370,26 @@ mod tests {
         );
         let first = &issues(&c)[5];
         assert_eq!(first.to_string(), "ssa.d_min: must be > 0, got -0.1");
+    }
+
+    #[test]
+    fn robot_urdf_is_the_embedded_model_or_an_existing_file() {
+        let mut c = RunConfig::default();
+        assert!(c.robot.urdf.as_os_str().is_empty(), "default: embedded");
+        c.robot.urdf = "/nonexistent/arm.urdf".into();
+        assert_eq!(
+            issues(&c)[0].to_string(),
+            "robot.urdf: no URDF file at `/nonexistent/arm.urdf`"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("arm.urdf");
+        std::fs::write(&p, "<robot name=\"x\"/>").unwrap();
+        c.robot.urdf = p;
+        assert_eq!(
+            keys(&c),
+            Vec::<String>::new(),
+            "contents are checked on load"
+        );
     }
 
     #[test]
