@@ -13,10 +13,10 @@ mod sweep;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context as _;
+use serocs_bridge::assets::{self, ModelSource, RobotAsset};
 use serocs_control::cell::CellConfig;
-use serocs_control::data::synthetic::{MOTIONS, paper_split};
-use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
+use serocs_control::data::synthetic::MOTIONS;
+use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels};
 use serocs_control::robot::RobotModel;
 use serocs_control::sim::recorded::RecordedHuman;
 use serocs_control::study::{StudyConfig, reference_run};
@@ -51,11 +51,11 @@ pub(crate) struct Args {
     /// uncertainty margin).
     #[arg(long, default_value = "product")]
     preset: String,
-    /// A model file from `serocs train`; without it the models are trained on the shipped
-    /// synthetic training set first.
+    /// A model file from `serocs train`; without it the shipped pre-trained model, or for
+    /// other training settings (a sweep's horizon M) a training on the shipped synthetic set.
     #[arg(long)]
     model: Option<PathBuf>,
-    /// URDF of the arm.
+    /// URDF of the arm (default: the LR Mate 200iD/7L compiled into the binary).
     #[arg(long)]
     urdf: Option<PathBuf>,
     /// Where to write the report (figures go beside it).
@@ -80,27 +80,29 @@ pub(crate) struct Args {
     quiet: bool,
 }
 
-/// The URDF shipped with the workspace.
-pub(crate) fn default_urdf() -> PathBuf {
-    PathBuf::from(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../control/urdf/lrmate200id7l.urdf"
-    ))
-}
-
-/// Models from a file, or trained on the shipped synthetic set with a progress bar.
-pub(crate) fn models(
-    path: Option<&Path>,
-    cfg: &PredictConfig,
-    quiet: bool,
-) -> anyhow::Result<TrainedModels> {
+/// Models from a file (`--model`); else the shipped pre-trained model when a training with
+/// `cfg` would give exactly it (its training settings are the shipped model's: the study's
+/// default, which then needs no 13–19 s training and gives the same numbers); else trained on
+/// the shipped synthetic set with a progress bar (another horizon M in the sweep).
+fn models(path: Option<&Path>, cfg: &PredictConfig, quiet: bool) -> anyhow::Result<TrainedModels> {
     if let Some(p) = path {
-        return TrainedModels::load(p)
-            .with_context(|| format!("loading models from {}", p.display()));
+        return Ok(assets::load_models(
+            ModelSource::File(p),
+            "--model",
+            cfg,
+            &mut |_| {},
+        )?);
     }
-    let (train_set, _) = paper_split(1.0 / cfg.sample_period);
-    let mut progress = progress_bar("training", quiet);
-    Ok(train(&train_set, cfg, &mut progress)?)
+    let shipped = assets::shipped_models()?;
+    if assets::training_differences(&shipped.config, cfg).is_empty() {
+        return Ok(shipped);
+    }
+    Ok(assets::load_models(
+        ModelSource::Train,
+        "--model",
+        cfg,
+        &mut progress_bar("training", quiet),
+    )?)
 }
 
 struct Setup {
@@ -156,9 +158,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         "--duration must be > 1 s, got {}",
         args.duration
     );
-    let urdf = args.urdf.clone().unwrap_or_else(default_urdf);
-    let model =
-        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
+    let model = RobotAsset::load(args.urdf.as_deref().unwrap_or(Path::new("")), "--urdf")?.model;
     let workcell = Workcell::experiment(&model)?;
     let cell = cell_preset(&args.preset)?;
     let models = models(args.model.as_deref(), &cell.predict, args.quiet)?;
