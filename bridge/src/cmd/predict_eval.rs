@@ -25,8 +25,8 @@ const DATA_ENV: &str = "SEROCS_HUMAN_ASSEMBLY";
 /// Arguments.
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// human_assembly directory (else $SEROCS_HUMAN_ASSEMBLY, else ../shared/data/human_assembly
-    /// or ../../shared/data/human_assembly from the repository root; skipped if none exists).
+    /// human_assembly directory (else $SEROCS_HUMAN_ASSEMBLY, else the shared data directory
+    /// beside the working directory, `data::human_assembly::find_near`; skipped if none exists).
     #[arg(long)]
     human_assembly: Option<PathBuf>,
     /// Skip the human_assembly set even if it is found.
@@ -110,8 +110,9 @@ fn human_assembly_dir(args: &Args) -> Option<PathBuf> {
     if let Some(d) = std::env::var_os(DATA_ENV) {
         return Some(PathBuf::from(d));
     }
-    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    human_assembly::find_near(&repo).or_else(|| human_assembly::find_near(Path::new(".")))
+    // Relative to where serocs runs (the repository root, as documented), never to where it
+    // was built: a copied or installed binary has no source tree.
+    human_assembly::find_near(Path::new("."))
 }
 
 /// Runs the command.
