@@ -3,7 +3,9 @@
 //! the clock and [`Session::tick`], and makes no control decision of its own.
 //!
 //! With no arguments: the simulated FANUC controller in-process on loopback, a simulated
-//! human performing the four motions, the semi-adaptable predictor, the session at the
+//! human performing the four motions, the semi-adaptable predictor (the pre-trained model
+//! shipped in the binary unless a model file or a training at start-up is configured, see
+//! `serocs_bridge::assets`), the session at the
 //! configured rate, LCM telemetry, the ROS 1 node (joins a master when one is reachable),
 //! MCAP recording when asked, a live status line, and the session's safety, efficiency and
 //! prediction error at the end.
@@ -27,6 +29,7 @@ use std::sync::mpsc::TryRecvError;
 use std::time::{Duration, Instant};
 
 use anyhow::Context as _;
+use serocs_bridge::assets::RobotAsset;
 use serocs_bridge::config::RunConfig;
 use serocs_bridge::drill::{Capabilities, Drill, DrillTargets, Injection};
 use serocs_bridge::fanuc::motion_link::JointCommand;
@@ -39,13 +42,11 @@ use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
 use serocs_control::cell::{CellConfig, HumanObservation};
 use serocs_control::cfs::CfsPlanner;
 use serocs_control::predict::PredictorKind;
-use serocs_control::robot::RobotModel;
 use serocs_control::session::{MotionCommand, Session, SessionInput, TickTrigger};
 use serocs_control::telemetry::{TimingTelemetry, fault};
 use serocs_control::workcell::Workcell;
 
 use self::setup::Background;
-use super::experiment::default_urdf;
 
 /// Human samples taken from the feed in one tick; more wait for the next tick (the feeds'
 /// own queues are bounded and drop the oldest).
@@ -174,23 +175,27 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         .context("installing SIGINT/SIGTERM handlers")?;
 
     // The robot, the workcell and the models.
-    let urdf = default_urdf();
-    let model =
-        RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
-    let robot_description = std::fs::read_to_string(&urdf).ok();
+    let robot = RobotAsset::load(&cfg.robot.urdf, "robot.urdf")?;
+    let model = robot.model.clone();
     let workcell = Workcell::experiment(&model)?;
     let cell_cfg = cell_config(&cfg, kind);
-    // The session checks its configuration now; the models and the reference follow.
-    let mut session =
-        Session::waiting_for_models(model.clone(), &workcell, cell_cfg.clone(), None)?;
-    let background = setup::start_background(&model, &workcell, &cell_cfg, &cfg, args.quiet)?;
+    // The session checks its configuration now. The models are at hand (shipped or from a
+    // file) unless a training was asked; it and the efficiency reference follow in the
+    // background.
+    let trained = setup::ready_models(&cfg, &cell_cfg)?;
+    let mut session = match &trained {
+        Some(m) => Session::new(model.clone(), &workcell, m, cell_cfg.clone(), None)?,
+        None => Session::waiting_for_models(model.clone(), &workcell, cell_cfg.clone(), None)?,
+    };
+    let background =
+        setup::start_background(&model, &workcell, &cell_cfg, &cfg, trained, args.quiet)?;
 
     let (sim, client) = setup::controller(&cfg, &workcell)?;
     let joint_names: Vec<String> = model.joint_names().to_vec();
     let lcm_url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
         .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
     let lcm = setup::lcm(&cfg, &lcm_url, &joint_names);
-    let ros = setup::ros(&cfg, &model, robot_description);
+    let ros = setup::ros(&cfg, &model, &robot.urdf);
     let recorder = if cfg.record.enabled {
         Some(
             serocs_bridge::record_session::SessionRecorder::start(
@@ -454,5 +459,17 @@ mod tests {
         assert_eq!(c.state_stale_after, cell.state_stale_after);
         assert_eq!(c.cfs.horizon, RunConfig::default().cfs.horizon);
         assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
+    }
+
+    #[test]
+    fn the_default_configuration_starts_on_the_shipped_model() {
+        // Without this, `serocs run` with no configuration would refuse to start (or, before
+        // the model was shipped, train for 13–19 s).
+        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
+        let shipped = serocs_bridge::assets::shipped_models().unwrap();
+        assert_eq!(
+            serocs_bridge::assets::training_differences(&shipped.config, &c.predict),
+            vec![]
+        );
     }
 }

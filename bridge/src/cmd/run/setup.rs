@@ -8,6 +8,7 @@ use std::sync::mpsc;
 
 use anyhow::Context as _;
 use nalgebra::Vector3;
+use serocs_bridge::assets::{self, ModelSource};
 use serocs_bridge::config::{ControllerMode, Endianness, HumanSource, RunConfig};
 use serocs_bridge::fanuc::client::{FanucClient, FanucClientConfig};
 use serocs_bridge::fanuc::codec::ByteOrder;
@@ -24,6 +25,8 @@ use serocs_control::sim::sensing::SensorParams;
 use serocs_control::study::{StudyConfig, reference_run};
 use serocs_control::workcell::Workcell;
 
+use crate::cmd::train::progress_bar;
+
 /// What the background start-up thread hands to the control loop, in this order.
 pub(super) enum Background {
     /// The predictor models are ready.
@@ -34,21 +37,40 @@ pub(super) enum Background {
     Failed(String),
 }
 
-/// Starts the models and the efficiency reference on a thread of their own, so the node is
-/// live (publishing the measured robot, holding it) while they are prepared.
+/// The predictor models that are at hand at once (a model file, or the model shipped in the
+/// binary; a mismatch between the shipped model and the configuration is an error now, before
+/// anything starts), or `None` when `predictor.train_at_start` asks for a training.
+pub(super) fn ready_models(
+    cfg: &RunConfig,
+    cell: &CellConfig,
+) -> anyhow::Result<Option<TrainedModels>> {
+    let source = ModelSource::of(&cfg.predictor.model, cfg.predictor.train_at_start);
+    if matches!(source, ModelSource::Train) {
+        return Ok(None);
+    }
+    Ok(Some(assets::load_models(
+        source,
+        "predictor.model",
+        &cell.predict,
+        &mut |_| {},
+    )?))
+}
+
+/// Starts what must not delay the first tick on a thread of its own: the training when asked
+/// (`trained` is `None`) and the human-free efficiency reference, so the node is live
+/// (publishing the measured robot, holding it) while they are prepared.
 pub(super) fn start_background(
     model: &RobotModel,
     workcell: &Workcell,
     cell: &CellConfig,
     cfg: &RunConfig,
+    trained: Option<TrainedModels>,
     quiet: bool,
 ) -> anyhow::Result<mpsc::Receiver<Background>> {
     let (tx, rx) = mpsc::channel();
     let model = model.clone();
     let workcell = workcell.clone();
     let cell = cell.clone();
-    let model_file =
-        (!cfg.predictor.model.as_os_str().is_empty()).then(|| cfg.predictor.model.clone());
     let duration = if cfg.run.duration_s > 0.0 {
         cfg.run.duration_s
     } else {
@@ -57,16 +79,24 @@ pub(super) fn start_background(
     std::thread::Builder::new()
         .name("serocs-startup".into())
         .spawn(move || {
-            let trained =
-                match super::super::experiment::models(model_file.as_deref(), &cell.predict, quiet)
-                {
-                    Ok(m) => m,
+            let trained = match trained {
+                Some(m) => m,
+                None => match assets::load_models(
+                    ModelSource::Train,
+                    "predictor.train_at_start",
+                    &cell.predict,
+                    &mut progress_bar("training", quiet),
+                ) {
+                    Ok(m) => {
+                        let _ = tx.send(Background::Models(Box::new(m.clone())));
+                        m
+                    }
                     Err(e) => {
                         let _ = tx.send(Background::Failed(format!("{e:#}")));
                         return;
                     }
-                };
-            let _ = tx.send(Background::Models(Box::new(trained.clone())));
+                },
+            };
             // Efficiency needs the human-free reference of the same task (eq. 12): simulate it.
             let mut study = StudyConfig::new(cell.clone());
             study.duration = duration;
@@ -190,7 +220,7 @@ pub(super) fn human_feed(
 pub(super) fn ros(
     cfg: &RunConfig,
     model: &RobotModel,
-    robot_description: Option<String>,
+    robot_description: &str,
 ) -> Option<Ros1Bridge> {
     use serocs_bridge::ros1::bridge_thread::Ros1BridgeConfig;
     use serocs_bridge::ros1::node::NodeOptions;
@@ -209,7 +239,7 @@ pub(super) fn ros(
     bc.telemetry.joint_names = model.joint_names().to_vec();
     bc.link_frames = serocs_bridge::ros1::robot_frames::link_frames(model);
     bc.static_frames = serocs_bridge::ros1::robot_frames::fixed_frames(model);
-    bc.robot_description = robot_description;
+    bc.robot_description = Some(robot_description.to_string());
     bc.wrist_topic = cfg.human.topic.clone();
     bc.wrist_frame = cfg.human.frame.clone();
     match Ros1Bridge::start(bc) {
