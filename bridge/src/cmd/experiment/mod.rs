@@ -75,6 +75,16 @@ pub(crate) struct Args {
     /// Trials per motion in each sweep point.
     #[arg(long, default_value_t = 3)]
     sweep_trials: u32,
+    /// Also run every condition "as `serocs run`" — the FANUC client's link (state latency,
+    /// acknowledgement pacing, one-slot mailbox) and replans on a planner thread taking
+    /// `--solve-time` — and report it beside the ideal study (default on; `--as-run false`
+    /// skips it).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    as_run: bool,
+    /// Modelled solve time of a CFS replan on the planner thread, s (docs/performance.md:
+    /// 10.4 ms median at H = 30 under load).
+    #[arg(long, default_value_t = 0.0104)]
+    solve_time: f64,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
@@ -149,6 +159,11 @@ fn cell_preset(name: &str) -> anyhow::Result<CellConfig> {
 pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
     anyhow::ensure!(
+        args.solve_time.is_finite() && (0.0..=1.0).contains(&args.solve_time),
+        "--solve-time must be in [0, 1] s, got {}",
+        args.solve_time
+    );
+    anyhow::ensure!(
         args.rate_hz > 0.0,
         "--rate-hz must be > 0, got {}",
         args.rate_hz
@@ -205,6 +220,37 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         rayon::current_num_threads(),
         results.len() as f64 / wall
     );
+    // The same trials through the link and planner models of `serocs run`.
+    let as_run = if args.as_run {
+        let run_cfg = cfg.clone().as_run(args.solve_time);
+        let started = Instant::now();
+        let run_reference = reference_run(&setup.model, &setup.workcell, &setup.models, &run_cfg)?;
+        let pb = bar(total, "as serocs run", args.quiet);
+        let run_results = run_all(
+            &setup,
+            &run_cfg,
+            &run_reference,
+            &PredictorKind::ALL,
+            args.trials,
+            args.seed,
+            &pb,
+        )?;
+        pb.finish_and_clear();
+        let wall = started.elapsed().as_secs_f64();
+        let run_summaries: Vec<Summary> = PredictorKind::ALL
+            .iter()
+            .map(|&k| summarise(&run_results, k))
+            .collect();
+        eprintln!("as serocs run ({wall:.1} s):");
+        print_table(&run_summaries);
+        Some(report::AsRun {
+            solve_time: args.solve_time,
+            summaries: run_summaries,
+            wall,
+        })
+    } else {
+        None
+    };
     write_report(
         &args,
         &cfg,
@@ -213,6 +259,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         &summaries,
         wall,
         humans_line.as_deref(),
+        as_run.as_ref(),
     )?;
     eprintln!("wrote {}", args.out.display());
     Ok(())

@@ -85,12 +85,96 @@ fn command_line(args: &Args) -> String {
             args.frame_rate
         );
     }
+    if !args.as_run {
+        c.push_str(" --as-run false");
+    } else if (args.solve_time - 0.0104).abs() > 1e-12 {
+        let _ = write!(c, " --solve-time {}", args.solve_time);
+    }
     if args.out != Path::new("docs/results/experiment.md") {
         let _ = write!(c, " --out {}", args.out.display());
     }
     c
 }
 
+/// The same study run through the link and planner models of `serocs run`.
+pub(super) struct AsRun {
+    /// Modelled solve time of a replan, s.
+    pub(super) solve_time: f64,
+    /// Per condition, as the ideal study's summaries.
+    pub(super) summaries: Vec<Summary>,
+    /// Wall time, s.
+    pub(super) wall: f64,
+}
+
+/// Twice the standard error of the difference of two means: the trial-to-trial noise band a
+/// difference is compared with.
+fn two_se(a: &MeanVar, b: &MeanVar) -> f64 {
+    2.0 * (a.variance / a.n.max(1) as f64 + b.variance / b.n.max(1) as f64).sqrt()
+}
+
+/// The "ideal" vs "as `serocs run`" section.
+fn as_run_section(md: &mut String, ideal: &[Summary], run: &AsRun) {
+    let _ = writeln!(
+        md,
+        "## Ideal vs as `serocs run`
+"
+    );
+    let _ = writeln!(
+        md,
+        "The rows above drive the session core with the study's ideal models: the controller's \
+         state every 24 ms with no transport delay, a setpoint taken the tick it is offered, and \
+         CFS replans solved inside the tick. Here the same trials (same humans, same seeds) drive \
+         the same `Session::tick` the way `serocs run` does: the FANUC client's one-slot mailbox \
+         and acknowledgement pacing (state latency 1 ms, a point acknowledged 8 ms after the \
+         controller took it), and replans on a modelled planner thread whose reply arrives {:.1} ms \
+         after the solve started (`StudyConfig::as_run`). A difference is within the trial-to-trial \
+         noise when it is smaller than twice the standard error of the difference (2·SE). Wall \
+         time {:.1} s.\n",
+        run.solve_time * 1e3,
+        run.wall
+    );
+    let rows: Vec<Vec<String>> = ideal
+        .iter()
+        .zip(&run.summaries)
+        .map(|(i, r)| {
+            let ds = r.safety.mean - i.safety.mean;
+            let de = r.efficiency.mean - i.efficiency.mean;
+            let (ns, ne) = (
+                two_se(&i.safety, &r.safety),
+                two_se(&i.efficiency, &r.efficiency),
+            );
+            let verdict = |d: f64, n: f64| if d.abs() <= n { "within" } else { "outside" };
+            vec![
+                i.kind.paper_name().to_string(),
+                format!("{} / {}", f4(i.safety.mean), f4(r.safety.mean)),
+                format!("{:+.4} ({}, 2·SE {:.4})", ds, verdict(ds, ns), ns),
+                format!("{} / {}", f4(i.efficiency.mean), f4(r.efficiency.mean)),
+                format!("{:+.4} ({}, 2·SE {:.4})", de, verdict(de, ne), ne),
+                format!(
+                    "{:.2} / {:.2} %",
+                    100.0 * i.below.mean,
+                    100.0 * r.below.mean
+                ),
+                format!("{} / {}", i.completed, r.completed),
+            ]
+        })
+        .collect();
+    md.push_str(&markdown::table(
+        &[
+            "condition",
+            "safety (m) ideal / as run",
+            "Δ safety",
+            "efficiency ideal / as run",
+            "Δ efficiency",
+            "time below d_min",
+            "completed",
+        ],
+        &rows,
+    ));
+    let _ = writeln!(md);
+}
+
+#[allow(clippy::too_many_arguments)]
 pub(super) fn write_report(
     args: &Args,
     cfg: &StudyConfig,
@@ -99,6 +183,7 @@ pub(super) fn write_report(
     summaries: &[Summary],
     wall: f64,
     humans_line: Option<&str>,
+    as_run: Option<&AsRun>,
 ) -> anyhow::Result<()> {
     let dir = args.out.parent().unwrap_or(Path::new(".")).to_path_buf();
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -340,6 +425,10 @@ pub(super) fn write_report(
         "\nThe no-prediction baseline predicts \"the wrist stays where it was last seen\"; its \
          prediction error is what that assumption costs.\n"
     );
+
+    if let Some(run) = as_run {
+        as_run_section(&mut md, summaries, run);
+    }
 
     let _ = writeln!(md, "## Figures\n");
     for (title, path) in [
