@@ -26,6 +26,7 @@
 //! - [`replan`]: CFS replans handed out of the tick and back, for planning off the real-time thread.
 //! - [`study`]: one trial of the closed-loop study in simulation.
 //! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
+//! - [`params`]: the key-path errors and numeric ranges every parameter struct validates with.
 
 pub mod cell;
 pub mod cfs;
@@ -33,6 +34,7 @@ pub mod data;
 pub mod geometry;
 pub mod metrics;
 pub mod motion;
+pub mod params;
 pub mod predict;
 pub mod replan;
 pub mod robot;

@@ -1,18 +1,28 @@
 //! [`CellConfig`]: the cell's tuning beyond the planners' and the predictor's own parameters,
-//! and its range checks.
+//! and its one set of range checks.
+
+use serde::{Deserialize, Serialize};
 
 use crate::cfs::CfsParams;
+use crate::params::{ParamErrors, Range};
 use crate::predict::{PredictConfig, PredictorKind};
 use crate::ssa::SsaParams;
 
 use super::CellError;
 
 /// Tuning of the cell beyond the planners' and the predictor's own parameters.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// The serde form has every field optional (the default below) and refuses unknown keys; the
+/// nested parameter structs keep their own serde forms (`[ssa]`, `[cfs]`, `[predict]` tables)
+/// and `predictor` is the command-line name (`semi-adaptive`). [`CellConfig::validate`] is the
+/// one set of rules; [`Cell::new`](super::Cell::new) applies it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CellConfig {
-    /// Nominal control period, s (default 1/125).
+    /// Nominal control period, s, > 0 (default 1/125).
     pub period: f64,
     /// Which predictor runs.
+    #[serde(with = "crate::predict::kind_by_name")]
     pub predictor: PredictorKind,
     /// Predictor parameters (window, horizon, RLS factors).
     pub predict: PredictConfig,
@@ -20,36 +30,40 @@ pub struct CellConfig {
     pub ssa: SsaParams,
     /// CFS planner parameters.
     pub cfs: CfsParams,
-    /// Human–robot distance below which CFS replans, m (default 0.35).
+    /// Human–robot distance below which CFS replans, m, ≥ 0 (default 0.35).
     pub replan_distance: f64,
-    /// Least time between distance-triggered replans, s (default 0.5).
+    /// Least time between distance-triggered replans, s, > 0 (default 0.5).
     pub replan_interval: f64,
-    /// Proportional gain pulling the command back onto the plan, 1/s (default 4).
+    /// Proportional gain pulling the command back onto the plan, 1/s, ≥ 0 (default 4).
     pub tracking_gain: f64,
-    /// A waypoint is reached when every joint is within this of it, rad (default 0.02).
+    /// A waypoint is reached when every joint is within this of it, rad, > 0 (default 0.02).
     pub goal_tolerance: f64,
-    /// Time spent at a reached waypoint (grasp or release) before the next one, s (default 0.3).
+    /// Time spent at a reached waypoint (grasp or release) before the next one, s, ≥ 0
+    /// (default 0.3).
     pub dwell: f64,
-    /// Tracking older than this is stale: the human is held with a growing margin, s (default 0.25).
+    /// Tracking older than this is stale: the human is held with a growing margin, s, > 0
+    /// (default 0.25).
     pub human_stale_after: f64,
-    /// Tracking older than this is lost: the robot stops, s (default 1.0).
+    /// Tracking older than this is lost: the robot stops, s, ≥ `human_stale_after` (default
+    /// 1.0).
     pub human_lost_after: f64,
-    /// Speed bound of the human for the stale-tracking margin, m/s (default 1.6, ISO 13855).
+    /// Speed bound of the human for the stale-tracking margin, m/s, ≥ 0 (default 1.6, ISO
+    /// 13855).
     pub human_speed_bound: f64,
     /// Whether the cell expects a human. Without one (human-free reference runs) missing
     /// tracking is not a fault.
     pub require_human: bool,
-    /// A measured state older than this is stale, s (default 0.1).
+    /// A measured state older than this is stale, s, > 0 (default 0.1).
     pub state_stale_after: f64,
     /// A predicted point farther than this from the current wrist marks the prediction as
-    /// diverged, m (default 1.0).
+    /// diverged, m, > 0 (default 1.0).
     pub prediction_max_jump: f64,
-    /// Extra margin while the prediction is distrusted, m (default 0.05).
+    /// Extra margin while the prediction is distrusted, m, ≥ 0 (default 0.05).
     pub invalid_prediction_margin: f64,
-    /// Predicted points are inflated by this many standard deviations of their uncertainty
-    /// (default 2; the paper preset uses 0: no uncertainty margin).
+    /// Predicted points are inflated by this many standard deviations of their uncertainty,
+    /// ≥ 0 (default 2; the paper preset uses 0: no uncertainty margin).
     pub uncertainty_sigmas: f64,
-    /// Largest distance between setpoint and measured joints, rad (default 0.15).
+    /// Largest distance between setpoint and measured joints, rad, > 0 (default 0.15).
     pub max_setpoint_lead: f64,
     /// Solve CFS replans inside [`Cell::step`] (default true: the study's and the paper's
     /// setting). When false the cell hands out [`PlanRequest`]s and takes [`PlanReply`]s
@@ -84,49 +98,139 @@ impl Default for CellConfig {
     }
 }
 
-pub(super) fn validate(cfg: &CellConfig) -> Result<(), CellError> {
-    let positive = [
-        ("period", cfg.period),
-        ("replan_interval", cfg.replan_interval),
-        ("goal_tolerance", cfg.goal_tolerance),
-        ("human_stale_after", cfg.human_stale_after),
-        ("human_lost_after", cfg.human_lost_after),
-        ("state_stale_after", cfg.state_stale_after),
-        ("prediction_max_jump", cfg.prediction_max_jump),
-        ("max_setpoint_lead", cfg.max_setpoint_lead),
-    ];
-    for (key, v) in positive {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(CellError::Param {
-                key,
-                why: format!("must be > 0, got {v}"),
-            });
-        }
-    }
-    let non_negative = [
-        ("replan_distance", cfg.replan_distance),
-        ("tracking_gain", cfg.tracking_gain),
-        ("dwell", cfg.dwell),
-        ("human_speed_bound", cfg.human_speed_bound),
-        ("invalid_prediction_margin", cfg.invalid_prediction_margin),
-        ("uncertainty_sigmas", cfg.uncertainty_sigmas),
-    ];
-    for (key, v) in non_negative {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(CellError::Param {
-                key,
-                why: format!("must be >= 0, got {v}"),
-            });
-        }
-    }
-    if cfg.human_lost_after < cfg.human_stale_after {
-        return Err(CellError::Param {
-            key: "human_lost_after",
-            why: format!(
-                "must be >= human_stale_after ({}), got {}",
-                cfg.human_stale_after, cfg.human_lost_after
+impl CellConfig {
+    /// Checks every field and reports every problem, keyed as in the serde form: the cell's
+    /// own keys (`period`, `human_lost_after`) and the nested structs' under their field
+    /// (`ssa.d_min`, `cfs.horizon`, `predict.past`).
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check("period", self.period, Range::POSITIVE);
+        e.nest("predict", self.predict.validate());
+        e.nest("ssa", self.ssa.validate());
+        e.nest("cfs", self.cfs.validate());
+        for (key, v, range) in [
+            ("replan_distance", self.replan_distance, Range::NON_NEGATIVE),
+            ("replan_interval", self.replan_interval, Range::POSITIVE),
+            ("tracking_gain", self.tracking_gain, Range::NON_NEGATIVE),
+            ("goal_tolerance", self.goal_tolerance, Range::POSITIVE),
+            ("dwell", self.dwell, Range::NON_NEGATIVE),
+            ("human_stale_after", self.human_stale_after, Range::POSITIVE),
+            ("human_lost_after", self.human_lost_after, Range::POSITIVE),
+            (
+                "human_speed_bound",
+                self.human_speed_bound,
+                Range::NON_NEGATIVE,
             ),
-        });
+            ("state_stale_after", self.state_stale_after, Range::POSITIVE),
+            (
+                "prediction_max_jump",
+                self.prediction_max_jump,
+                Range::POSITIVE,
+            ),
+            (
+                "invalid_prediction_margin",
+                self.invalid_prediction_margin,
+                Range::NON_NEGATIVE,
+            ),
+            (
+                "uncertainty_sigmas",
+                self.uncertainty_sigmas,
+                Range::NON_NEGATIVE,
+            ),
+            ("max_setpoint_lead", self.max_setpoint_lead, Range::POSITIVE),
+        ] {
+            e.check(key, v, range);
+        }
+        if self.human_lost_after < self.human_stale_after {
+            e.push(
+                "human_lost_after",
+                format!(
+                    "must be ≥ human_stale_after ({}), got {}",
+                    self.human_stale_after, self.human_lost_after
+                ),
+            );
+        }
+        e.into_result()
     }
-    Ok(())
+}
+
+/// What [`Cell::new`](super::Cell::new) checks: [`CellConfig::validate`], nothing else.
+pub(super) fn validate(cfg: &CellConfig) -> Result<(), ParamErrors> {
+    cfg.validate()
+}
+
+/// A cell built from an invalid configuration reports every problem under `cell.config`
+/// (`cell.config: ssa.d_min: must be > 0, got 0; cfs.horizon: …`).
+impl From<ParamErrors> for CellError {
+    fn from(e: ParamErrors) -> Self {
+        CellError::Param {
+            key: "config",
+            why: e.to_string(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_problem_is_reported_with_its_nested_key() {
+        let mut c = CellConfig {
+            period: 0.0,
+            human_stale_after: 2.0,
+            ..CellConfig::default()
+        };
+        c.ssa.d_min = -0.1;
+        c.cfs.horizon = 64;
+        c.predict.past = 17;
+        c.predict.nn_rls.lambda2 = 3.0;
+        let e = c.validate().unwrap_err();
+        assert_eq!(
+            e.keys(),
+            [
+                "period",
+                "predict.past",
+                "predict.nn_rls.lambda2",
+                "ssa.d_min",
+                "cfs.horizon",
+                "human_lost_after",
+            ]
+        );
+        assert!(CellConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn lambda2_zero_is_the_papers_constant_gain_and_two_is_refused() {
+        let mut c = CellConfig::default();
+        c.predict.linear_rls = crate::predict::RlsConfig::CONSTANT_GAIN;
+        c.predict.nn_rls.lambda2 = 0.0;
+        assert!(c.validate().is_ok(), "{:?}", c.validate());
+        c.predict.nn_rls.lambda2 = 2.0;
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "predict.nn_rls.lambda2: must be in [0, 2), got 2"
+        );
+    }
+
+    #[test]
+    fn the_serde_form_has_defaults_and_refuses_unknown_keys() {
+        let c: CellConfig = serde_json::from_str(
+            r#"{"period": 0.004, "predictor": "lr-rls", "ssa": {"d_min": 0.2},
+                "cfs": {"horizon": 20}, "predict": {"past": 4}}"#,
+        )
+        .unwrap();
+        assert_eq!(c.period, 0.004);
+        assert_eq!(c.predictor, PredictorKind::LinearRls);
+        assert_eq!(c.ssa.d_min, 0.2);
+        assert_eq!(c.cfs.horizon, 20);
+        assert_eq!(c.predict.past, 4);
+        assert_eq!(c.replan_distance, CellConfig::default().replan_distance);
+        let back: CellConfig = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
+        for bad in [r#"{"perod": 1}"#, r#"{"cfs": {"horizn": 3}}"#] {
+            let e = serde_json::from_str::<CellConfig>(bad).unwrap_err();
+            assert!(e.to_string().contains("unknown field"), "{bad}: {e}");
+        }
+    }
 }

@@ -20,8 +20,8 @@
 //! added and the QP solved again (constraint generation), so the QP solution is the one of the
 //! full QP. The pattern of each QP is fixed by its kept set (values are updated in place while
 //! the set is unchanged, clarabel is set up again when it changes). Iteration stops when the
-//! largest joint change is below `tolerance`, or the relative cost change below
-//! `cost_tolerance`, or after `max_iterations`.
+//! largest change of any joint of any plan point between two iterates is below `tolerance`
+//! (rad), or the relative cost change is at most `cost_tolerance`, or after `max_iterations`.
 //!
 //! Replans allocate (clarabel's set-up and solve); they run when the goal changes or the human
 //! comes close, not every tick. Figures: docs/performance.md, `## Planners`.
@@ -31,11 +31,18 @@ mod problem;
 
 pub use planner::{CfsPlanner, PlanOutcome, PlanSource, ReplanTrigger};
 
+use serde::{Deserialize, Serialize};
+
 use crate::geometry::HumanRadii;
+use crate::params::{CountRange, ParamErrors, Range};
 use crate::robot::JointVector;
 
-/// Longest horizon a planner accepts (the telemetry record holds up to 64 plan points).
+/// Longest horizon a planner accepts (the telemetry record holds up to 64 plan points: the
+/// start point and 63 steps).
 pub const MAX_HORIZON: usize = 63;
+
+/// Allowed [`CfsParams::horizon`]: at least 2 steps, at most [`MAX_HORIZON`].
+pub const HORIZON: CountRange = CountRange::new(2, MAX_HORIZON as u64);
 
 /// Links linearised per (step, obstacle): the closest ones.
 pub const LINKS_PER_OBSTACLE: usize = 2;
@@ -44,39 +51,47 @@ pub const LINKS_PER_OBSTACLE: usize = 2;
 pub const MAX_STATIC_OBSTACLES: usize = 8;
 
 /// Parameters of the CFS planner, metres, seconds, radians.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// The serde form is the `[cfs]` section of the run configuration (docs/serocs.toml): every
+/// key optional (a missing one keeps the default below), an unknown key an error. The ranges
+/// are checked by [`CfsParams::validate`], the one set of rules, which [`CfsPlanner::new`]
+/// applies too.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct CfsParams {
-    /// Number of steps H (default 40, at most [`MAX_HORIZON`]).
+    /// Number of steps H, in [2, [`MAX_HORIZON`] = 63] (default 40: a 4 s plan at `dt` 0.1).
     pub horizon: usize,
-    /// Step, s (default 0.1: a 4 s horizon).
+    /// Step, s, > 0 (default 0.1: a 4 s horizon).
     pub dt: f64,
-    /// Weight of the distance to the goal along the plan (default 1).
+    /// Weight of the distance to the goal along the plan, > 0 (default 1).
     pub w_goal: f64,
-    /// Weight of the final distance to the goal (default 10).
+    /// Weight of the final distance to the goal, ≥ 0 (default 10).
     pub w_terminal: f64,
-    /// Weight of joint velocities (default 0.05).
+    /// Weight of joint velocities, ≥ 0 (default 0.05).
     pub w_vel: f64,
-    /// Weight of joint accelerations, the smoothness term (default 0.02).
+    /// Weight of joint accelerations, the smoothness term, ≥ 0 (default 0.02).
     pub w_acc: f64,
     /// Fraction of the URDF velocity limits a plan may use, (0, 1] (default 0.3, a
     /// collaborative speed).
     pub velocity_scale: f64,
-    /// Clearance to the static boxes, m (default 0.02).
+    /// Clearance to the static boxes, m, ≥ 0 (default 0.02).
     pub static_clearance: f64,
-    /// Clearance to the human, m, on top of the radii (default 0.20, above the SSA d_min so
-    /// the safety controller seldom needs to intervene on a plan).
+    /// Clearance to the human, m, on top of the radii, ≥ 0 (default 0.20, above the SSA d_min
+    /// so the safety controller seldom needs to intervene on a plan).
     pub human_clearance: f64,
-    /// Human part radii, m.
+    /// Radii of the human parts the plan keeps `human_clearance` from, m (each ≥ 0; default
+    /// [`HumanRadii::default`], the same as the safety controller's).
     pub radii: HumanRadii,
     /// Rate at which the required human clearance may grow from the start distance when the
-    /// human is already closer than `human_clearance`, m/s (default 0.3).
+    /// human is already closer than `human_clearance`, m/s, > 0 (default 0.3).
     pub separation_speed: f64,
-    /// Convergence tolerance on the largest joint change between iterates, rad (default 1e-3).
+    /// Convergence on the plan: CFS stops once no joint of any plan point moves by this much
+    /// or more between two iterates (the largest joint change, rad), > 0 (default 1e-3).
     pub tolerance: f64,
-    /// Convergence tolerance on the relative cost change between iterates (default 1e-3);
-    /// CFS stops when either tolerance is met.
+    /// Convergence on the cost: CFS also stops once the cost changes by at most this fraction
+    /// between two iterates, > 0 (default 1e-3); whichever is met first.
     pub cost_tolerance: f64,
-    /// Iteration limit (default 10).
+    /// Iteration limit (convex sub-problems per plan), ≥ 1 (default 10).
     pub max_iterations: usize,
 }
 
@@ -101,25 +116,13 @@ impl Default for CfsParams {
     }
 }
 
-/// An invalid planner parameter or setup.
+/// Why a planner could not be built.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CfsParamError {
-    /// Horizon outside `2..=MAX_HORIZON`.
-    #[error("horizon {0} must be in 2..={MAX_HORIZON}")]
-    Horizon(usize),
-    /// A non-finite or non-positive step, weight, clearance or tolerance.
-    #[error("{name} = {value} is invalid ({why})")]
-    Value {
-        /// Field name.
-        name: &'static str,
-        /// The value.
-        value: f64,
-        /// The rule.
-        why: &'static str,
-    },
-    /// A bad radius.
+    /// Parameters out of range: every problem, each naming its key (`horizon: must be in
+    /// [2, 63], got 64`).
     #[error("{0}")]
-    Radius(String),
+    Params(#[from] ParamErrors),
     /// Too many or malformed static boxes.
     #[error("{0}")]
     Obstacles(String),
@@ -129,61 +132,33 @@ pub enum CfsParamError {
 }
 
 impl CfsParams {
-    /// Validates every field.
-    pub fn validate(&self) -> Result<(), CfsParamError> {
-        if !(2..=MAX_HORIZON).contains(&self.horizon) {
-            return Err(CfsParamError::Horizon(self.horizon));
-        }
-        let positive = [
-            ("dt", self.dt),
-            ("w_goal", self.w_goal),
-            ("separation_speed", self.separation_speed),
-            ("tolerance", self.tolerance),
-            ("cost_tolerance", self.cost_tolerance),
-        ];
-        for (name, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(CfsParamError::Value {
-                    name,
-                    value,
-                    why: "must be finite and > 0",
-                });
-            }
-        }
-        let non_negative = [
-            ("w_terminal", self.w_terminal),
-            ("w_vel", self.w_vel),
-            ("w_acc", self.w_acc),
-            ("static_clearance", self.static_clearance),
-            ("human_clearance", self.human_clearance),
-        ];
-        for (name, value) in non_negative {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(CfsParamError::Value {
-                    name,
-                    value,
-                    why: "must be finite and >= 0",
-                });
-            }
-        }
-        if !(self.velocity_scale.is_finite()
-            && self.velocity_scale > 0.0
-            && self.velocity_scale <= 1.0)
-        {
-            return Err(CfsParamError::Value {
-                name: "velocity_scale",
-                value: self.velocity_scale,
-                why: "must be in (0, 1]",
-            });
-        }
-        if self.max_iterations == 0 {
-            return Err(CfsParamError::Value {
-                name: "max_iterations",
-                value: 0.0,
-                why: "must be >= 1",
-            });
-        }
-        self.radii.validate().map_err(CfsParamError::Radius)
+    /// Checks every field and reports every problem, keyed as in the serde form (`horizon`,
+    /// `radii.wrist`). [`CfsPlanner::new`] calls this.
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check_count("horizon", self.horizon as u64, HORIZON);
+        e.check("dt", self.dt, Range::POSITIVE);
+        e.check("w_goal", self.w_goal, Range::POSITIVE);
+        e.check("w_terminal", self.w_terminal, Range::NON_NEGATIVE);
+        e.check("w_vel", self.w_vel, Range::NON_NEGATIVE);
+        e.check("w_acc", self.w_acc, Range::NON_NEGATIVE);
+        e.check("velocity_scale", self.velocity_scale, Range::FRACTION);
+        e.check(
+            "static_clearance",
+            self.static_clearance,
+            Range::NON_NEGATIVE,
+        );
+        e.check("human_clearance", self.human_clearance, Range::NON_NEGATIVE);
+        e.nest("radii", self.radii.validate());
+        e.check("separation_speed", self.separation_speed, Range::POSITIVE);
+        e.check("tolerance", self.tolerance, Range::POSITIVE);
+        e.check("cost_tolerance", self.cost_tolerance, Range::POSITIVE);
+        e.check_count(
+            "max_iterations",
+            self.max_iterations as u64,
+            CountRange::at_least(1),
+        );
+        e.into_result()
     }
 }
 

@@ -12,6 +12,8 @@ pub use distance::{Separation, capsule_box, capsule_capsule, segment_closest_par
 
 use nalgebra::Vector3;
 
+use crate::params::{ParamErrors, Range};
+
 /// A capsule: the set of points within `radius` of the segment `a`–`b` (m, in whatever frame
 /// the caller uses, usually the robot root frame). `a == b` is a sphere.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -37,8 +39,9 @@ impl Capsule {
 }
 
 /// Radii of the human body parts, m. Defaults: wrist sphere 0.08 m (a hand around the wrist),
-/// forearm capsule 0.05 m.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// forearm capsule 0.05 m. In a file: `radii = { wrist = 0.08, forearm = 0.05 }`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct HumanRadii {
     /// Radius of the sphere around the tracked right wrist, m.
     pub wrist: f64,
@@ -56,14 +59,12 @@ impl Default for HumanRadii {
 }
 
 impl HumanRadii {
-    /// Checks the radii are finite and non-negative.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, r) in [("wrist", self.wrist), ("forearm", self.forearm)] {
-            if !(r.is_finite() && r >= 0.0) {
-                return Err(format!("human {name} radius {r} m must be finite and >= 0"));
-            }
-        }
-        Ok(())
+    /// Checks the radii are finite and ≥ 0 (keys `wrist`, `forearm`).
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check("wrist", self.wrist, Range::NON_NEGATIVE);
+        e.check("forearm", self.forearm, Range::NON_NEGATIVE);
+        e.into_result()
     }
 }
 

@@ -50,6 +50,8 @@ pub use window::History;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::params::{Bound, CountRange, ParamErrors, Range};
+
 /// Longest prediction horizon `M` supported; [`Prediction`] holds its points inline so the online
 /// step never allocates. Checked by [`PredictConfig::validate`].
 pub const MAX_HORIZON: usize = 8;
@@ -126,6 +128,30 @@ impl std::str::FromStr for PredictorKind {
     }
 }
 
+/// Serde helper for configuration files: a [`PredictorKind`] by its command-line name
+/// (`none`, `lr`, `lr-rls`, `nn`, `semi-adaptive`; [`PredictorKind::name`]), used as
+/// `#[serde(with = "serocs_control::predict::kind_by_name")]`. The kind's own serde form
+/// (variant names) stays what model files use; a configuration speaks the names the command
+/// line takes.
+pub mod kind_by_name {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    use super::PredictorKind;
+
+    /// Writes the command-line name.
+    pub fn serialize<S: Serializer>(k: &PredictorKind, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(k.name())
+    }
+
+    /// Reads a command-line name; an unknown one lists the known names.
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PredictorKind, D::Error> {
+        const NAMES: [&str; 5] = ["none", "lr", "lr-rls", "nn", "semi-adaptive"];
+        let name = String::deserialize(d)?;
+        name.parse()
+            .map_err(|_| serde::de::Error::unknown_variant(&name, &NAMES))
+    }
+}
+
 /// Input normalisation applied to `[x*; a]` before the models.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum NormalisationMode {
@@ -139,16 +165,31 @@ pub enum NormalisationMode {
 /// 1. `λ1 = 1, λ2 = 1`: standard least-squares gain (no forgetting);
 /// 2. `0 < λ1 < 1, λ2 = 1`: least squares with forgetting factor (Algorithm 1 uses 0.998);
 /// 3. `λ1 = 1, λ2 = 0`: constant adaptation gain (`F` stays `F0`).
+///
+/// The accepted ranges are `0 < λ1 ≤ 1` and `0 ≤ λ2 < 2` ([`LAMBDA1`](RlsConfig::LAMBDA1),
+/// [`LAMBDA2`](RlsConfig::LAMBDA2)). `λ2 = 0` is accepted because it is the paper's third
+/// choice, although its text writes `0 < λ2`: [`RlsPaa`] then keeps `F = F0` when `λ1 = 1`
+/// (tested). The reduced update keeps the gain positive definite for any `λ2 ≥ 0`, so the upper
+/// limit is not arithmetic: `λ2 < 2` is the condition of Landau's stability theorem for the
+/// PAA gain `F(k+1)⁻¹ = λ1 F(k)⁻¹ + λ2 φφᵀ` (for this equation-error form, `1 − λ2/2 > 0`), so
+/// `λ2 = 2` and above are refused.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RlsConfig {
     /// Forgetting factor `λ1 ∈ (0, 1]`.
     pub lambda1: f64,
     /// Gain weight `λ2 ∈ [0, 2)`.
     pub lambda2: f64,
-    /// `F0 = c·I`: the initial gain (paper: 1000).
+    /// `F0 = c·I`: the initial gain, > 0 (paper: 1000).
     pub initial_gain: f64,
     /// Wind-up guard (trace bound, re-symmetrisation).
     pub guard: WindupGuard,
+}
+
+impl Default for RlsConfig {
+    fn default() -> Self {
+        Self::PAPER
+    }
 }
 
 impl RlsConfig {
@@ -171,35 +212,87 @@ impl RlsConfig {
         lambda2: 0.0,
         ..RlsConfig::PAPER
     };
+    /// Allowed forgetting factor `λ1`: (0, 1].
+    pub const LAMBDA1: Range = Range::FRACTION;
+    /// Allowed gain weight `λ2`: [0, 2).
+    pub const LAMBDA2: Range = Range::new(Bound::Inclusive(0.0), Bound::Exclusive(2.0));
+    /// Allowed initial gain `c` of `F0 = c·I`: > 0.
+    pub const INITIAL_GAIN: Range = Range::POSITIVE;
+
+    /// Checks every field (keys `lambda1`, `lambda2`, `initial_gain`, `guard.…`).
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check("lambda1", self.lambda1, Self::LAMBDA1);
+        e.check("lambda2", self.lambda2, Self::LAMBDA2);
+        e.check("initial_gain", self.initial_gain, Self::INITIAL_GAIN);
+        e.nest("guard", self.guard.validate());
+        e.into_result()
+    }
 }
 
 /// Offline SGD settings shared by the linear model and the network (§IV-C: lr 0.001, 100 epochs).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SgdConfig {
-    /// Learning rate `η` of eq. 4.
+    /// Learning rate `η` of eq. 4, > 0.
     pub learning_rate: f64,
-    /// Passes over the training windows.
+    /// Passes over the training windows, ≥ 1 (0 would leave the model at its initial weights).
     pub epochs: usize,
-    /// Windows averaged per update (`m` of eq. 4); 1 is plain per-sample SGD.
+    /// Windows averaged per update (`m` of eq. 4), ≥ 1; 1 is plain per-sample SGD.
     pub batch_size: usize,
     /// Seed of the shuffling (and of the network's initial weights).
     pub seed: u64,
 }
 
+impl Default for SgdConfig {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
+impl SgdConfig {
+    /// §IV-C: learning rate 0.001, 100 epochs, per-sample updates, seed 1.
+    pub const PAPER: SgdConfig = SgdConfig {
+        learning_rate: 0.001,
+        epochs: 100,
+        batch_size: 1,
+        seed: 1,
+    };
+    /// Allowed learning rate: > 0.
+    pub const LEARNING_RATE: Range = Range::POSITIVE;
+    /// Allowed epochs: ≥ 1.
+    pub const EPOCHS: CountRange = CountRange::at_least(1);
+
+    /// Checks every field (keys `learning_rate`, `epochs`, `batch_size`).
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check("learning_rate", self.learning_rate, Self::LEARNING_RATE);
+        e.check_count("epochs", self.epochs as u64, Self::EPOCHS);
+        e.check_count(
+            "batch_size",
+            self.batch_size as u64,
+            CountRange::at_least(1),
+        );
+        e.into_result()
+    }
+}
+
 /// Everything that configures the predictors. `Default` is the paper's recipe
-/// ([`PredictConfig::paper`]).
+/// ([`PredictConfig::paper`]). The serde form is also the `config` of a model file; every key
+/// is optional (the paper's value) and an unknown key is an error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PredictConfig {
-    /// Past steps `N` (paper 3).
+    /// Past steps `N` (paper 3), in [1, [`MAX_PAST`] = 16].
     pub past: usize,
-    /// Future steps `M` (paper 3), `1 ≤ M ≤ MAX_HORIZON`.
+    /// Future steps `M` (paper 3), in [1, [`MAX_HORIZON`] = 8].
     pub future: usize,
-    /// Nominal sample period of the tracker, seconds (paper ≈ 1/20 s).
+    /// Nominal sample period of the tracker, seconds, > 0 (paper ≈ 1/20 s).
     pub sample_period: f64,
     /// A time step larger than `gap_factor · sample_period` counts as missed frames: the window
-    /// is reset instead of mixing non-consecutive samples.
+    /// is reset instead of mixing non-consecutive samples. > 1.
     pub gap_factor: f64,
-    /// Hidden neurons of the network (paper 40).
+    /// Hidden neurons of the network (paper 40), ≥ 1.
     pub hidden: usize,
     /// SGD for the linear model.
     pub linear_sgd: SgdConfig,
@@ -212,7 +305,7 @@ pub struct PredictConfig {
     /// Input normalisation.
     pub normalisation: NormalisationMode,
     /// Forgetting factor of the exponentially weighted RMS of realised a-priori errors that
-    /// gives [`Prediction::std_dev`] for the adaptive models.
+    /// gives [`Prediction::std_dev`] for the adaptive models, in (0, 1).
     pub uncertainty_forgetting: f64,
 }
 
@@ -223,22 +316,21 @@ impl Default for PredictConfig {
 }
 
 impl PredictConfig {
+    /// Allowed past window `N`: [1, [`MAX_PAST`]].
+    pub const PAST: CountRange = CountRange::new(1, MAX_PAST as u64);
+    /// Allowed prediction horizon `M`: [1, [`MAX_HORIZON`]].
+    pub const FUTURE: CountRange = CountRange::new(1, MAX_HORIZON as u64);
+
     /// The paper's recipe (§IV-C and Algorithm 1).
     pub fn paper() -> Self {
-        let sgd = SgdConfig {
-            learning_rate: 0.001,
-            epochs: 100,
-            batch_size: 1,
-            seed: 1,
-        };
         PredictConfig {
             past: 3,
             future: 3,
             sample_period: 0.05,
             gap_factor: 1.5,
             hidden: 40,
-            linear_sgd: sgd,
-            nn_sgd: sgd,
+            linear_sgd: SgdConfig::PAPER,
+            nn_sgd: SgdConfig::PAPER,
             linear_rls: RlsConfig::PAPER,
             nn_rls: RlsConfig::PAPER,
             normalisation: NormalisationMode::None,
@@ -246,49 +338,29 @@ impl PredictConfig {
         }
     }
 
-    /// Checks ranges; every constructor that takes a config calls it.
-    pub fn validate(&self) -> Result<(), PredictError> {
-        let bad = |what: &str| Err(PredictError::Config(what.to_owned()));
-        if self.past == 0 || self.past > MAX_PAST {
-            return bad(&format!("past N = {} not in 1..={MAX_PAST}", self.past));
-        }
-        if self.future == 0 || self.future > MAX_HORIZON {
-            return bad(&format!(
-                "future M = {} not in 1..={MAX_HORIZON}",
-                self.future
-            ));
-        }
-        if !(self.sample_period.is_finite() && self.sample_period > 0.0) {
-            return bad("sample_period must be finite and > 0");
-        }
-        if !(self.gap_factor.is_finite() && self.gap_factor > 1.0) {
-            return bad("gap_factor must be finite and > 1");
-        }
-        if self.hidden == 0 {
-            return bad("hidden must be > 0");
-        }
-        for (name, s) in [("linear_sgd", &self.linear_sgd), ("nn_sgd", &self.nn_sgd)] {
-            if !(s.learning_rate.is_finite() && s.learning_rate > 0.0) || s.batch_size == 0 {
-                return bad(&format!(
-                    "{name}: learning_rate > 0 and batch_size ≥ 1 required"
-                ));
-            }
-        }
-        for (name, r) in [("linear_rls", &self.linear_rls), ("nn_rls", &self.nn_rls)] {
-            if !(r.lambda1 > 0.0 && r.lambda1 <= 1.0) {
-                return bad(&format!("{name}: λ1 must be in (0, 1]"));
-            }
-            if !(0.0..2.0).contains(&r.lambda2) {
-                return bad(&format!("{name}: λ2 must be in [0, 2)"));
-            }
-            if !(r.initial_gain.is_finite() && r.initial_gain > 0.0) {
-                return bad(&format!("{name}: initial_gain must be finite and > 0"));
-            }
-        }
-        if !(self.uncertainty_forgetting > 0.0 && self.uncertainty_forgetting < 1.0) {
-            return bad("uncertainty_forgetting must be in (0, 1)");
-        }
-        Ok(())
+    /// Checks every field and reports every problem, keyed as in the serde form (`past`,
+    /// `nn_rls.lambda2`); every constructor that takes a config calls it.
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check_count("past", self.past as u64, Self::PAST);
+        e.check_count("future", self.future as u64, Self::FUTURE);
+        e.check("sample_period", self.sample_period, Range::POSITIVE);
+        e.check(
+            "gap_factor",
+            self.gap_factor,
+            Range::new(Bound::Exclusive(1.0), Bound::Unbounded),
+        );
+        e.check_count("hidden", self.hidden as u64, CountRange::at_least(1));
+        e.nest("linear_sgd", self.linear_sgd.validate());
+        e.nest("nn_sgd", self.nn_sgd.validate());
+        e.nest("linear_rls", self.linear_rls.validate());
+        e.nest("nn_rls", self.nn_rls.validate());
+        e.check(
+            "uncertainty_forgetting",
+            self.uncertainty_forgetting,
+            Range::new(Bound::Exclusive(0.0), Bound::Exclusive(1.0)),
+        );
+        e.into_result()
     }
 
     /// Length of the linear regressor `[x*; a]`: `3N + 1`.
@@ -338,9 +410,9 @@ impl Prediction {
 /// Errors of the predictors.
 #[derive(Debug, thiserror::Error)]
 pub enum PredictError {
-    /// A configuration value is out of range.
+    /// Configuration values out of range: every problem, each naming its key.
     #[error("invalid predictor configuration: {0}")]
-    Config(String),
+    Config(#[from] ParamErrors),
     /// Unknown predictor name.
     #[error("unknown predictor kind {0:?} (expected one of none, lr, lr-rls, nn, semi-adaptive)")]
     UnknownKind(String),

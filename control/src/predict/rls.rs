@@ -22,18 +22,28 @@
 use nalgebra::{DMatrix, DVector, DVectorView};
 use serde::{Deserialize, Serialize};
 
+use crate::params::{ParamErrors, Range};
+
 /// Protection against covariance wind-up (notes §4.3): with `λ1 < 1` and an input that does not
 /// excite every direction (a person standing still), `P` grows by `1/λ1` per step in the
 /// unexcited directions and the gain explodes when motion resumes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct WindupGuard {
     /// `trace(P)` is bounded by `max_trace_factor · trace(P0)`: when an update exceeds it, `P` is
-    /// scaled back onto the bound. 1.0 means "never more uncertain than at start".
+    /// scaled back onto the bound. 1.0 means "never more uncertain than at start"; > 0 (+∞ turns
+    /// the bound off; a bound ≤ 0 would scale `P` to zero or below).
     pub max_trace_factor: f64,
     /// Re-symmetrise `P ← (P + Pᵀ)/2` after every update (rounding otherwise breaks symmetry).
     pub symmetrise: bool,
-    /// Updates with `‖h‖² <` this are skipped entirely (no information, only forgetting).
+    /// Updates with `‖h‖² <` this are skipped entirely (no information, only forgetting); ≥ 0.
     pub min_excitation: f64,
+}
+
+impl Default for WindupGuard {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
 }
 
 impl WindupGuard {
@@ -49,6 +59,20 @@ impl WindupGuard {
         symmetrise: false,
         min_excitation: 0.0,
     };
+
+    /// Checks the fields (keys `max_trace_factor`, `min_excitation`).
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        // +∞ is the documented "no bound", so this one is not a finite range.
+        if !(self.max_trace_factor > 0.0) {
+            e.push(
+                "max_trace_factor",
+                format!("must be > 0 (inf: no bound), got {}", self.max_trace_factor),
+            );
+        }
+        e.check("min_excitation", self.min_excitation, Range::NON_NEGATIVE);
+        e.into_result()
+    }
 }
 
 /// Reduced RLS-PAA state: `W` (m×n), `P` (n×n) and preallocated scratch. `update` and `predict`

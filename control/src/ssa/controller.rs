@@ -6,6 +6,7 @@ use super::active_set::{ActiveSetOutcome, ActiveSetQp};
 use super::qp::{ProjectionQp, Row};
 use super::{HumanState, MAX_HUMAN_STATES, MAX_SAFETY_ROWS, SsaParamError, SsaParams};
 use crate::geometry::capsule_capsule;
+use crate::params::ParamErrors;
 use crate::robot::{DOF, JointVector, LinkPoses, MAX_CAPSULES, RobotModel};
 
 /// Candidate pairs per cycle: every human state × part × robot capsule.
@@ -92,9 +93,10 @@ impl SafetyController {
         let q_inv = params
             .q_weight
             .try_inverse()
-            .ok_or_else(|| SsaParamError::Q("singular".into()))?;
-        let active_set = ActiveSetQp::new(&params.q_weight)
-            .ok_or_else(|| SsaParamError::Q("no Cholesky factor".into()))?;
+            .ok_or_else(|| SsaParamError(ParamErrors::one("q_weights", "Q is singular")))?;
+        let active_set = ActiveSetQp::new(&params.q_weight).ok_or_else(|| {
+            SsaParamError(ParamErrors::one("q_weights", "Q has no Cholesky factor"))
+        })?;
         Ok(Self {
             model: model.clone(),
             q_inv,

@@ -39,8 +39,10 @@ mod qp;
 pub use controller::{ClosestPair, SafetyController, SsaOutput};
 
 use nalgebra::{SMatrix, Vector3};
+use serde::{Deserialize, Serialize};
 
 use crate::geometry::HumanRadii;
+use crate::params::{ParamErrors, Range};
 use crate::robot::DOF;
 
 /// Most human states (current + predictions) one cycle considers (documented buffer limit).
@@ -50,7 +52,13 @@ pub const MAX_HUMAN_STATES: usize = 8;
 pub const MAX_SAFETY_ROWS: usize = 24;
 
 /// Parameters of the safety controller, metres and seconds.
-#[derive(Debug, Clone, PartialEq)]
+///
+/// The serde form is the `[ssa]` section of the run configuration (docs/serocs.toml): every
+/// key optional (a missing one keeps the default below), an unknown key an error. The ranges
+/// are checked by [`SsaParams::validate`], the one set of rules, which
+/// [`SafetyController::new`] applies too.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct SsaParams {
     /// Minimum distance between surfaces, on top of the capsule radii and margins, m.
     /// Default 0.15 (notes §2.6 suggest 0.1–0.2 m for a camera-tracked human). Must be > 0.
@@ -59,9 +67,13 @@ pub struct SsaParams {
     pub k_phi: f64,
     /// Required decrease rate of φ when it is non-negative, m²/s. Default 0.3; must be > 0.
     pub eta: f64,
-    /// Weighting of the projection; symmetric positive definite. Default identity.
+    /// Weighting of the projection; symmetric positive definite. Default identity. The file
+    /// key is `q_weights`, the diagonal (J1…J6, each > 0): the paper's Q is diagonal, and a
+    /// full Q (code only) has no file form.
+    #[serde(rename = "q_weights", with = "q_diagonal")]
     pub q_weight: SMatrix<f64, DOF, DOF>,
-    /// Human part radii, m (each ≥ 0). Defaults [`HumanRadii::default`].
+    /// Radii of the human parts SSA keeps `d_min` from, m (each ≥ 0). Defaults
+    /// [`HumanRadii::default`].
     pub radii: HumanRadii,
     /// Fraction of the URDF velocity limits the controller may command, (0, 1]. Default 1.
     pub velocity_scale: f64,
@@ -83,36 +95,52 @@ impl Default for SsaParams {
     }
 }
 
-/// An invalid parameter, found when the controller is built.
+/// `q_weights` in a file: the diagonal of Q.
+mod q_diagonal {
+    use nalgebra::{SMatrix, SVector};
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use crate::robot::DOF;
+
+    pub(super) fn serialize<S: Serializer>(
+        q: &SMatrix<f64, DOF, DOF>,
+        s: S,
+    ) -> Result<S::Ok, S::Error> {
+        if !super::is_diagonal(q) {
+            return Err(serde::ser::Error::custom(
+                "q_weights: Q is not diagonal, and a file holds only the diagonal",
+            ));
+        }
+        let d: [f64; DOF] = std::array::from_fn(|i| q[(i, i)]);
+        d.serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<SMatrix<f64, DOF, DOF>, D::Error> {
+        let w = <[f64; DOF]>::deserialize(d)?;
+        Ok(SMatrix::from_diagonal(&SVector::from(w)))
+    }
+}
+
+fn is_diagonal(q: &SMatrix<f64, DOF, DOF>) -> bool {
+    (0..DOF).all(|i| (0..DOF).all(|j| i == j || q[(i, j)] == 0.0))
+}
+
+/// Invalid safety controller parameters: every problem found, each naming its key
+/// (`d_min: must be > 0, got 0`).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum SsaParamError {
-    /// `d_min` not finite or ≤ 0.
-    #[error("d_min = {0} m must be finite and > 0")]
-    DMin(f64),
-    /// `k_phi` not finite or < 0.
-    #[error("k_phi = {0} s·m must be finite and >= 0")]
-    KPhi(f64),
-    /// `eta` not finite or ≤ 0.
-    #[error("eta = {0} m²/s must be finite and > 0")]
-    Eta(f64),
-    /// `Q` not symmetric positive definite.
-    #[error("Q must be symmetric positive definite ({0})")]
-    Q(String),
-    /// A negative or non-finite radius.
-    #[error("{0}")]
-    Radius(String),
-    /// A scale outside (0, 1].
-    #[error("{name} = {value} must be in (0, 1]")]
-    Scale {
-        /// Which scale.
-        name: &'static str,
-        /// The value.
-        value: f64,
-    },
+#[error("{0}")]
+pub struct SsaParamError(pub ParamErrors);
+
+impl From<ParamErrors> for SsaParamError {
+    fn from(e: ParamErrors) -> Self {
+        Self(e)
+    }
 }
 
 /// Checks a weighting matrix is finite, symmetric and positive definite.
-pub(crate) fn check_spd(q: &SMatrix<f64, DOF, DOF>) -> Result<(), String> {
+fn check_spd(q: &SMatrix<f64, DOF, DOF>) -> Result<(), String> {
     if !q.iter().all(|v| v.is_finite()) {
         return Err("non-finite entry".into());
     }
@@ -126,28 +154,33 @@ pub(crate) fn check_spd(q: &SMatrix<f64, DOF, DOF>) -> Result<(), String> {
 }
 
 impl SsaParams {
-    /// Validates every field; the controller calls this in [`SafetyController::new`].
-    pub fn validate(&self) -> Result<(), SsaParamError> {
-        if !(self.d_min.is_finite() && self.d_min > 0.0) {
-            return Err(SsaParamError::DMin(self.d_min));
-        }
-        if !(self.k_phi.is_finite() && self.k_phi >= 0.0) {
-            return Err(SsaParamError::KPhi(self.k_phi));
-        }
-        if !(self.eta.is_finite() && self.eta > 0.0) {
-            return Err(SsaParamError::Eta(self.eta));
-        }
-        check_spd(&self.q_weight).map_err(SsaParamError::Q)?;
-        self.radii.validate().map_err(SsaParamError::Radius)?;
-        for (name, value) in [
-            ("velocity_scale", self.velocity_scale),
-            ("retreat_scale", self.retreat_scale),
-        ] {
-            if !(value.is_finite() && value > 0.0 && value <= 1.0) {
-                return Err(SsaParamError::Scale { name, value });
+    /// Checks every field and reports every problem, keyed as in the serde form (`d_min`,
+    /// `q_weights[2]`, `radii.wrist`). [`SafetyController::new`] calls this.
+    pub fn validate(&self) -> Result<(), ParamErrors> {
+        let mut e = ParamErrors::new();
+        e.check("d_min", self.d_min, Range::POSITIVE);
+        e.check("k_phi", self.k_phi, Range::NON_NEGATIVE);
+        e.check("eta", self.eta, Range::POSITIVE);
+        if is_diagonal(&self.q_weight) {
+            // Diagonal: positive definite exactly when every weight is > 0, so the message can
+            // name the joint.
+            for i in 0..DOF {
+                e.check(
+                    &format!("q_weights[{i}]"),
+                    self.q_weight[(i, i)],
+                    Range::POSITIVE,
+                );
             }
+        } else if let Err(why) = check_spd(&self.q_weight) {
+            e.push(
+                "q_weights",
+                format!("Q must be symmetric positive definite ({why})"),
+            );
         }
-        Ok(())
+        e.nest("radii", self.radii.validate());
+        e.check("velocity_scale", self.velocity_scale, Range::FRACTION);
+        e.check("retreat_scale", self.retreat_scale, Range::FRACTION);
+        e.into_result()
     }
 }
 

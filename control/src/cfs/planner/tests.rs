@@ -250,45 +250,55 @@ fn invalid_parameters_give_their_errors() {
     let bad = |f: &dyn Fn(&mut CfsParams)| {
         let mut p = CfsParams::default();
         f(&mut p);
-        CfsPlanner::new(&m, &[], p).unwrap_err()
-    };
-    assert!(matches!(bad(&|p| p.horizon = 1), CfsParamError::Horizon(1)));
-    assert!(matches!(
-        bad(&|p| p.horizon = 100),
-        CfsParamError::Horizon(100)
-    ));
-    assert!(matches!(
-        bad(&|p| p.dt = 0.0),
-        CfsParamError::Value { name: "dt", .. }
-    ));
-    assert!(matches!(
-        bad(&|p| p.w_acc = -1.0),
-        CfsParamError::Value { name: "w_acc", .. }
-    ));
-    assert!(matches!(
-        bad(&|p| p.human_clearance = f64::NAN),
-        CfsParamError::Value {
-            name: "human_clearance",
-            ..
+        match CfsPlanner::new(&m, &[], p.clone()).unwrap_err() {
+            CfsParamError::Params(e) => {
+                // The constructor applies exactly the rules of `validate`.
+                assert_eq!(Err(e.clone()), p.validate());
+                e.keys().iter().map(|k| k.to_string()).collect::<Vec<_>>()
+            }
+            other => panic!("expected a parameter error, got {other:?}"),
         }
-    ));
-    assert!(matches!(
-        bad(&|p| p.velocity_scale = 0.0),
-        CfsParamError::Value { .. }
-    ));
-    assert!(matches!(
-        bad(&|p| p.max_iterations = 0),
-        CfsParamError::Value { .. }
-    ));
-    assert!(matches!(
-        bad(&|p| p.radii.wrist = -0.1),
-        CfsParamError::Radius(_)
-    ));
+    };
+    assert_eq!(bad(&|p| p.horizon = 1), ["horizon"]);
+    assert_eq!(bad(&|p| p.horizon = 100), ["horizon"]);
+    assert_eq!(bad(&|p| p.dt = 0.0), ["dt"]);
+    assert_eq!(bad(&|p| p.w_acc = -1.0), ["w_acc"]);
+    assert_eq!(bad(&|p| p.human_clearance = f64::NAN), ["human_clearance"]);
+    assert_eq!(bad(&|p| p.velocity_scale = 0.0), ["velocity_scale"]);
+    assert_eq!(bad(&|p| p.max_iterations = 0), ["max_iterations"]);
+    assert_eq!(bad(&|p| p.radii.wrist = -0.1), ["radii.wrist"]);
+    assert_eq!(
+        bad(&|p| {
+            p.tolerance = 0.0;
+            p.horizon = 0;
+        }),
+        ["horizon", "tolerance"],
+        "every problem at once"
+    );
     let bad_box = BoxObstacle::new("flat", [0.0; 3], [1.0, 0.0, 1.0]);
     assert!(matches!(
         CfsPlanner::new(&m, &[bad_box], CfsParams::default()),
         Err(CfsParamError::Obstacles(_))
     ));
+}
+
+/// The planner takes exactly the horizons the telemetry record can carry: 63 steps is the
+/// 64-point record, 64 steps is refused (the run configuration once accepted 64).
+#[test]
+fn the_longest_horizon_fills_the_telemetry_record_exactly() {
+    use crate::cfs::MAX_HORIZON;
+    use crate::telemetry::MAX_PLAN_POINTS;
+    let m = model();
+    let at = |h| CfsParams {
+        horizon: h,
+        ..CfsParams::default()
+    };
+    assert_eq!(MAX_HORIZON + 1, MAX_PLAN_POINTS);
+    assert!(CfsPlanner::new(&m, &[], at(MAX_HORIZON)).is_ok());
+    let e = CfsPlanner::new(&m, &[], at(MAX_HORIZON + 1))
+        .unwrap_err()
+        .to_string();
+    assert_eq!(e, "horizon: must be in [2, 63], got 64");
 }
 
 /// Disk → RAM with a static human on the straight line (the planner benchmark's problem, with

@@ -1,5 +1,5 @@
 use super::*;
-use crate::geometry::{Capsule, capsule_capsule};
+use crate::geometry::{Capsule, HumanRadii, capsule_capsule};
 use crate::ssa::qp::ProjectionQp;
 use proptest::prelude::*;
 
@@ -217,39 +217,71 @@ fn invalid_parameters_give_their_errors() {
     let bad = |f: &dyn Fn(&mut SsaParams)| {
         let mut p = SsaParams::default();
         f(&mut p);
-        SafetyController::new(&m, p).unwrap_err()
+        let e = SafetyController::new(&m, p.clone()).unwrap_err();
+        // The constructor applies exactly the rules of `validate`.
+        assert_eq!(Err(e.0.clone()), p.validate());
+        e.0.keys().iter().map(|k| k.to_string()).collect::<Vec<_>>()
     };
-    assert!(matches!(bad(&|p| p.d_min = 0.0), SsaParamError::DMin(_)));
-    assert!(matches!(
-        bad(&|p| p.d_min = f64::NAN),
-        SsaParamError::DMin(_)
-    ));
-    assert!(matches!(bad(&|p| p.k_phi = -1.0), SsaParamError::KPhi(_)));
-    assert!(matches!(bad(&|p| p.eta = 0.0), SsaParamError::Eta(_)));
-    assert!(matches!(
-        bad(&|p| p.radii.wrist = -0.01),
-        SsaParamError::Radius(_)
-    ));
-    assert!(matches!(
-        bad(&|p| p.radii.forearm = f64::INFINITY),
-        SsaParamError::Radius(_)
-    ));
-    assert!(matches!(
-        bad(&|p| p.q_weight[(2, 2)] = -1.0),
-        SsaParamError::Q(_)
-    ));
-    assert!(matches!(
-        bad(&|p| p.q_weight[(0, 1)] = 0.3),
-        SsaParamError::Q(_)
-    ));
-    assert!(matches!(
-        bad(&|p| p.velocity_scale = 1.5),
-        SsaParamError::Scale {
-            name: "velocity_scale",
-            ..
-        }
-    ));
-    assert!(bad(&|p| p.d_min = -0.1).to_string().contains("d_min"));
+    assert_eq!(bad(&|p| p.d_min = 0.0), ["d_min"]);
+    assert_eq!(bad(&|p| p.d_min = f64::NAN), ["d_min"]);
+    assert_eq!(bad(&|p| p.k_phi = -1.0), ["k_phi"]);
+    assert_eq!(bad(&|p| p.eta = 0.0), ["eta"]);
+    assert_eq!(bad(&|p| p.radii.wrist = -0.01), ["radii.wrist"]);
+    assert_eq!(bad(&|p| p.radii.forearm = f64::INFINITY), ["radii.forearm"]);
+    assert_eq!(bad(&|p| p.q_weight[(2, 2)] = -1.0), ["q_weights[2]"]);
+    assert_eq!(bad(&|p| p.q_weight[(0, 1)] = 0.3), ["q_weights"]);
+    assert_eq!(bad(&|p| p.velocity_scale = 1.5), ["velocity_scale"]);
+    // Every problem at once, in field order.
+    assert_eq!(
+        bad(&|p| {
+            p.retreat_scale = 0.0;
+            p.d_min = -0.1;
+            p.eta = f64::NAN;
+        }),
+        ["d_min", "eta", "retreat_scale"]
+    );
+    let shown = SafetyController::new(
+        &m,
+        SsaParams {
+            d_min: -0.1,
+            ..SsaParams::default()
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert_eq!(shown, "d_min: must be > 0, got -0.1");
+}
+
+#[test]
+fn the_file_form_is_the_documented_section() {
+    let p: SsaParams = serde_json::from_str(
+        r#"{"d_min": 0.2, "q_weights": [1, 2, 3, 4, 5, 6], "radii": {"wrist": 0.1}}"#,
+    )
+    .unwrap();
+    assert_eq!(p.d_min, 0.2);
+    assert_eq!(p.q_weight[(2, 2)], 3.0);
+    assert_eq!(p.q_weight[(0, 1)], 0.0);
+    assert_eq!(p.radii.wrist, 0.1);
+    assert_eq!(
+        p.radii.forearm,
+        HumanRadii::default().forearm,
+        "defaults fill in"
+    );
+    assert_eq!(p.eta, SsaParams::default().eta);
+    let back: SsaParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+    assert_eq!(back, p);
+    let e = serde_json::from_str::<SsaParams>(r#"{"dmin": 0.2}"#).unwrap_err();
+    assert!(e.to_string().contains("unknown field `dmin`"), "{e}");
+    let e = serde_json::from_str::<SsaParams>(r#"{"q_weights": [1, 2]}"#).unwrap_err();
+    assert!(e.to_string().contains("length"), "{e}");
+    let mut full = SsaParams::default();
+    full.q_weight[(0, 1)] = 0.1;
+    full.q_weight[(1, 0)] = 0.1;
+    assert!(full.validate().is_ok(), "a full SPD Q is valid in code");
+    assert!(
+        serde_json::to_string(&full).is_err(),
+        "but has no file form"
+    );
 }
 
 proptest! {
