@@ -1,31 +1,46 @@
 //! The run configuration of `serocs run`: one TOML file, overridable key by key.
 //!
 //! * [`RunConfig::default`] is the documented default of every field; docs/serocs.toml is an
-//!   annotated copy of it (a test checks they are equal).
+//!   annotated copy of it (a test checks they are equal, and another that every key in it
+//!   changes what `serocs run` is built with).
+//! * The `[ssa]` and `[cfs]` sections *are* the control crate's parameter structs
+//!   ([`SsaParams`], [`CfsParams`]), and the predictor's window and RLS factors, the replan rule,
+//!   the rates and the fault thresholds become the [`CellConfig`] in one place,
+//!   [`RunConfig::cell_config`]. Their ranges are the control crate's, checked by
+//!   [`CellConfig::validate`]; [`RunConfig::validate`] adds only the bridge's own keys (ports,
+//!   URLs, names, paths, rates in Hz) and the rules between sections.
 //! * [`RunConfig::load`] reads a file. Unknown sections and keys are errors, and every error
-//!   names its key path and file position, e.g.
-//!   `serocs.toml:14:9: ssa.d_min: must be > 0, got -0.1`.
+//!   names its key path and where it was set, e.g.
+//!   `serocs.toml:14: ssa.d_min: must be > 0, got -0.1` or
+//!   `--set: predictor.past: must be in [1, 16], got 17`.
 //! * [`RunConfig::apply_override`] sets one key from a `--set key=value` flag; the value is
 //!   TOML (`0.2`, `true`, `"text"`, `[0, 1]`), and a bare word is taken as a string.
-//! * [`RunConfig::validate`] checks ranges, ports and cross-field rules; run it after the last
-//!   override ([`RunConfig::from_sources`] does all three).
+//! * [`RunConfig::validate`] checks everything; run it after the last override
+//!   ([`RunConfig::from_sources`] does all three and says which problems came from `--set`).
+//! * `config::settings` builds what each component of `serocs run` is started with (the
+//!   simulated controller, the FANUC client, the human feed, LCM, the ROS node, the recorder,
+//!   the loop) from the configuration, without I/O.
 //!
 //! Paths in the file are used as written (relative to the working directory of `serocs`).
 
+use std::collections::BTreeSet;
 use std::fmt;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use serocs_control::geometry::HumanRadii;
-use serocs_control::predict::PredictorKind;
+use serocs_control::cell::CellConfig;
+use serocs_control::cfs::CfsParams;
+use serocs_control::params::{Bound, CountRange, Range};
+use serocs_control::predict::{PredictConfig, PredictorKind};
+use serocs_control::ssa::SsaParams;
 
 use crate::human_feed::PlacementKind;
-use serocs_control::ssa::SsaParams;
-use serocs_control::telemetry::MAX_PLAN_POINTS;
 
 mod locate;
+mod settings;
 mod validate;
 
+pub use settings::{ControllerLink, HumanFeedSpec, LoopSettings, RosSettings};
 pub use validate::Issue;
 
 /// Where the robot's joint states come from and its commands go.
@@ -54,20 +69,24 @@ pub enum Endianness {
 pub struct ControllerConfig {
     /// `sim` or `fanuc`. Default `sim`.
     pub mode: ControllerMode,
-    /// Controller IP address or host name. Default `127.0.0.1` (the simulator).
+    /// IP address of the controller (mode `fanuc`). Default `127.0.0.1`. The embedded
+    /// simulator (mode `sim`) always serves loopback on ephemeral ports.
     pub address: String,
-    /// simple_message motion (trajectory relay) port. Default 11000.
+    /// simple_message motion (trajectory relay) port of the controller (mode `fanuc`).
+    /// Default 11000.
     pub motion_port: u16,
-    /// simple_message state port. Default 11002.
+    /// simple_message state port of the controller (mode `fanuc`). Default 11002.
     pub state_port: u16,
     /// Wire byte order. Default `big`.
     pub endianness: Endianness,
-    /// FANUC J2/J3 coupling factor: `J3_fanuc = J3_urdf − factor·J2`. Default 1 (LR Mate
-    /// 200iD/7L).
+    /// FANUC J2/J3 coupling factor: `J3_fanuc = J3_urdf − factor·J2`, in [−10, 10]
+    /// ([`J23_COUPLING`]). Default 1 (LR Mate 200iD/7L).
     pub j23_coupling: f64,
-    /// Fraction of the planned speed sent to the controller, in (0, 1]. Default 1.
-    pub speed_override: f64,
 }
+
+/// Allowed J2/J3 coupling factors (`controller.j23_coupling`, `serocs sim-controller
+/// --j23-factor`): FANUC arms use 0 or ±1; anything beyond ±10 is a typo, not an arm.
+pub const J23_COUPLING: Range = Range::new(Bound::Inclusive(-10.0), Bound::Inclusive(10.0));
 
 impl Default for ControllerConfig {
     fn default() -> Self {
@@ -78,7 +97,6 @@ impl Default for ControllerConfig {
             state_port: 11002,
             endianness: Endianness::Big,
             j23_coupling: 1.0,
-            speed_override: 1.0,
         }
     }
 }
@@ -106,7 +124,8 @@ pub struct HumanConfig {
     pub source: HumanSource,
     /// ROS topic of the wrist point (source `ros`). Default `/human/right_wrist`.
     pub topic: String,
-    /// Frame the observations are expressed in. Default `base_link`.
+    /// Frame the ROS wrist points must be expressed in (others are rejected). Default
+    /// `base_link`.
     pub frame: String,
     /// LCM channel of the tracker's `serocs.human_input_t` (source `lcm`). Default
     /// `SEROCS_HUMAN_INPUT`.
@@ -122,7 +141,7 @@ pub struct HumanConfig {
     /// Where each recorded trajectory's mean wrist is placed, `base_link`, m (source `csv`).
     /// Default the synthetic human's rest pose (0.95, −0.22, 0.12).
     pub anchor: [f64; 3],
-    /// Frame rate of a human_assembly recording, Hz (undocumented upstream). Default 20.
+    /// Frame rate of a human_assembly recording, Hz, > 0 (undocumented upstream). Default 20.
     pub frame_rate_hz: f64,
     /// Action labels (0–3) the simulated human performs in order (source `sim`).
     /// Default `[0, 1, 2, 3]`.
@@ -148,155 +167,70 @@ impl Default for HumanConfig {
     }
 }
 
-/// `predictor.kind` in the file: [`PredictorKind`] by its command-line name (`none`, `lr`,
-/// `lr-rls`, `nn`, `semi-adaptive`, [`PredictorKind::name`]). The control crate's own serde
-/// form (variant names) stays what model files use; the configuration speaks the names
-/// `serocs run --predictor` takes.
-mod predictor_kind_name {
-    use serde::{Deserialize, Deserializer, Serializer};
-    use serocs_control::predict::PredictorKind;
-
-    pub(super) fn serialize<S: Serializer>(k: &PredictorKind, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(k.name())
-    }
-
-    pub(super) fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PredictorKind, D::Error> {
-        const NAMES: [&str; 5] = ["none", "lr", "lr-rls", "nn", "semi-adaptive"];
-        let name = String::deserialize(d)?;
-        name.parse()
-            .map_err(|_| serde::de::Error::unknown_variant(&name, &NAMES))
-    }
-}
-
-/// `[predictor]`: human motion prediction.
+/// `[predictor]`: human motion prediction. `past`, `future`, `lambda1` and `lambda2` become
+/// the control crate's [`PredictConfig`] (the λ pair for both RLS-PAA filters) in
+/// [`RunConfig::cell_config`], whose ranges they must meet.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PredictorConfig {
     /// `none`, `lr`, `lr-rls`, `nn` or `semi-adaptive`. Default `semi-adaptive` (the paper's
     /// best model).
-    #[serde(with = "predictor_kind_name")]
+    #[serde(with = "serocs_control::predict::kind_by_name")]
     pub kind: PredictorKind,
     /// Model file written by `serocs train`. Default empty: the models are trained at start-up
     /// on the shipped synthetic set.
     pub model: PathBuf,
-    /// Past observations N fed to the predictor, samples. Default 3 (the paper).
+    /// Past observations N fed to the predictor, samples, in [1, 16]
+    /// ([`PredictConfig::PAST`]). Default 3 (the paper).
     pub past: usize,
-    /// Predicted future steps M, samples, in [1, MAX_PREDICTION_STEPS = 8]. Default 3 (the paper).
+    /// Predicted future steps M, samples, in [1, 8] ([`PredictConfig::FUTURE`]). Default 3
+    /// (the paper).
     pub future: usize,
-    /// RLS-PAA forgetting factor λ1, in (0, 1]. Default 0.998.
+    /// RLS-PAA forgetting factor λ1, in (0, 1] ([`RlsConfig::LAMBDA1`](serocs_control::predict::RlsConfig::LAMBDA1)). Default 0.998.
     pub lambda1: f64,
-    /// RLS-PAA second forgetting factor λ2, > 0. Default 1.
+    /// RLS-PAA gain weight λ2, in [0, 2) ([`RlsConfig::LAMBDA2`](serocs_control::predict::RlsConfig::LAMBDA2)); 0 with λ1 = 1 is the
+    /// paper's constant adaptation gain. Default 1.
     pub lambda2: f64,
 }
 
 impl Default for PredictorConfig {
     fn default() -> Self {
+        let p = PredictConfig::paper();
         Self {
             kind: PredictorKind::SemiAdaptive,
             model: PathBuf::new(),
-            past: 3,
-            future: 3,
-            lambda1: 0.998,
-            lambda2: 1.0,
+            past: p.past,
+            future: p.future,
+            lambda1: p.nn_rls.lambda1,
+            lambda2: p.nn_rls.lambda2,
         }
     }
 }
 
-/// `[ssa]`: the safe set algorithm (short-term, every control tick). Defaults are
-/// [`SsaParams::default`](serocs_control::ssa::SsaParams).
+/// `[replan]`: when the cell re-plans with CFS, and where the solve runs. The first two
+/// become [`CellConfig::replan_distance`] and [`CellConfig::replan_interval`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
-pub struct SsaConfig {
-    /// Minimum distance between robot and human surfaces, m, > 0. Default 0.15.
-    pub d_min: f64,
-    /// Gain of the distance rate in the safety index φ = d_min² − d² − k_φ·ḋ, s·m, ≥ 0.
-    /// Default 0.5.
-    pub k_phi: f64,
-    /// φ must decrease at least at η when non-negative, m²/s, > 0. Default 0.3.
-    pub eta: f64,
-    /// Per-joint weights (diagonal of Q) of the deviation from the nominal command, 6 values
-    /// > 0. Default all 1.
-    pub q_weights: [f64; 6],
-    /// Radius of the sphere around the tracked wrist, m, ≥ 0. Default 0.08.
-    pub wrist_radius: f64,
-    /// Radius of the human forearm capsule, m, ≥ 0. Default 0.05.
-    pub forearm_radius: f64,
-    /// Fraction of the URDF velocity limits SSA may command, (0, 1]. Default 1.
-    pub velocity_scale: f64,
-    /// Speed of the fallback retreat as a fraction of the velocity limits, (0, 1]. Default 0.2.
-    pub retreat_scale: f64,
-}
-
-impl Default for SsaConfig {
-    fn default() -> Self {
-        let p = SsaParams::default();
-        let mut q_weights = [0.0; 6];
-        for (i, w) in q_weights.iter_mut().enumerate() {
-            *w = p.q_weight[(i, i)];
-        }
-        Self {
-            d_min: p.d_min,
-            k_phi: p.k_phi,
-            eta: p.eta,
-            q_weights,
-            wrist_radius: p.radii.wrist,
-            forearm_radius: p.radii.forearm,
-            velocity_scale: p.velocity_scale,
-            retreat_scale: p.retreat_scale,
-        }
-    }
-}
-
-impl SsaConfig {
-    /// The safety controller parameters these settings mean (Q diagonal from `q_weights`).
-    pub fn params(&self) -> SsaParams {
-        SsaParams {
-            d_min: self.d_min,
-            k_phi: self.k_phi,
-            eta: self.eta,
-            q_weight: nalgebra::SMatrix::from_diagonal(&nalgebra::SVector::from(self.q_weights)),
-            radii: HumanRadii {
-                wrist: self.wrist_radius,
-                forearm: self.forearm_radius,
-            },
-            velocity_scale: self.velocity_scale,
-            retreat_scale: self.retreat_scale,
-        }
-    }
-}
-
-/// `[cfs]`: the convex feasible set planner (long-term, re-planned).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct CfsConfig {
-    /// Plan length, points, in [2, MAX_PLAN_POINTS = 64]. Default 30.
-    pub horizon: usize,
-    /// Time between plan points, s, > 0. Default 0.1.
-    pub dt: f64,
-    /// Most convex sub-problems per plan, ≥ 1. Default 10.
-    pub max_iterations: usize,
-    /// Convergence: stop when the plan moves less than this (rad, RMS per point), > 0.
-    /// Default 0.001.
-    pub tolerance: f64,
-    /// Re-plan when the human–robot distance falls below this, m, > 0 (the paper's rule; a
-    /// new goal always re-plans). Default 0.35.
-    pub replan_distance: f64,
+pub struct ReplanConfig {
+    /// Re-plan when the human–robot distance falls below this, m, ≥ 0 (the paper's rule; a
+    /// new goal or a spent plan always re-plans, so 0 leaves only those and contact).
+    /// Default 0.35.
+    pub distance: f64,
     /// Least time between distance-triggered re-plans, s, > 0. Default 0.5.
-    pub replan_interval: f64,
+    pub interval: f64,
     /// Solve re-plans inside the control tick, as the study does, instead of on the planner
     /// thread. Only for comparisons: a solve takes several 250 Hz periods. Default false.
     pub in_tick: bool,
 }
 
-impl Default for CfsConfig {
+impl Default for ReplanConfig {
     fn default() -> Self {
+        let c = CellConfig::default();
         Self {
-            horizon: 30.min(MAX_PLAN_POINTS),
-            dt: 0.1,
-            max_iterations: 10,
-            tolerance: 1e-3,
-            replan_distance: 0.35,
-            replan_interval: 0.5,
+            distance: c.replan_distance,
+            interval: c.replan_interval,
+            // `serocs run` plans on its planner thread; the cell's own default (in the tick)
+            // is the study's.
             in_tick: false,
         }
     }
@@ -306,11 +240,16 @@ impl Default for CfsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RatesConfig {
-    /// Control loop, Hz, > 0. Default 125.
+    /// Control loop, Hz, in [1, 1000] ([`CONTROL_HZ`]). Default 125.
     pub control_hz: f64,
     /// Human tracking, Hz, in (0, control_hz]. Default 20.
     pub human_hz: f64,
 }
+
+/// Allowed control rates, Hz (`rates.control_hz`, `serocs experiment --rate-hz`): below 1 Hz
+/// the safety controller's one-period look-ahead spans more than a human reach, and above
+/// 1 kHz the loop only re-sends the same setpoint between controller states (every 24 ms).
+pub const CONTROL_HZ: Range = Range::new(Bound::Inclusive(1.0), Bound::Inclusive(1000.0));
 
 impl Default for RatesConfig {
     fn default() -> Self {
@@ -373,15 +312,29 @@ pub struct RecordConfig {
     pub enabled: bool,
     /// Output file (overwritten). Default `serocs.mcap`.
     pub path: PathBuf,
-    /// Target chunk size, KiB, in [1, 65536]. Default 256.
+    /// Target chunk size, KiB, in [1, 65536] ([`CHUNK_SIZE_KIB`]). Default 256.
     pub chunk_size_kib: u64,
-    /// Close a chunk at least this often, s, > 0 (bounds the loss on a crash). Default 1.
+    /// Close a chunk at least this often, s, in [0.001, 3600] ([`FLUSH_INTERVAL_S`]; bounds
+    /// the loss on a crash). Default 1.
     pub flush_interval_s: f64,
-    /// Messages buffered in front of the recording thread, ≥ 1. Default 8192.
+    /// Messages buffered in front of the recording thread, in [1, 1048576]
+    /// ([`RECORD_QUEUE`]). Default 8192.
     pub queue_capacity: usize,
     /// lz4-compress chunks. Default true.
     pub compress: bool,
 }
+
+/// Allowed MCAP chunk sizes, KiB: a chunk is held in memory until it is written, so 64 MiB
+/// bounds that buffer.
+pub const CHUNK_SIZE_KIB: CountRange = CountRange::new(1, 65536);
+
+/// Allowed chunk flush intervals, s: what [`RecordConfig::recorder_options`] can represent
+/// (the recorder checks its clock at millisecond resolution; an hour is the longest loss on a
+/// crash worth allowing).
+pub const FLUSH_INTERVAL_S: Range = Range::new(Bound::Inclusive(1e-3), Bound::Inclusive(3600.0));
+
+/// Allowed recorder queue lengths, messages: the queue is allocated up front.
+pub const RECORD_QUEUE: CountRange = CountRange::new(1, 1 << 20);
 
 impl Default for RecordConfig {
     fn default() -> Self {
@@ -417,13 +370,14 @@ impl RecordConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct FaultsConfig {
     /// Human tracking older than this is stale: the human is held at the last position with
-    /// a margin growing at the human speed bound, s, > 0. Default 0.25.
+    /// a margin growing at the human speed bound, s, > 0 ([`CellConfig::human_stale_after`]).
+    /// Default 0.25.
     pub human_stale_after_s: f64,
-    /// Human tracking older than this is lost: the robot stops, s, ≥ human_stale_after_s.
-    /// Default 1.0.
+    /// Human tracking older than this is lost: the robot stops, s, ≥ human_stale_after_s
+    /// ([`CellConfig::human_lost_after`]). Default 1.0.
     pub human_lost_after_s: f64,
-    /// A robot state older than this is stale: the robot holds until a fresh one, s, > 0.
-    /// Default 0.1.
+    /// A robot state older than this is stale: the robot holds until a fresh one, s, > 0
+    /// ([`CellConfig::state_stale_after`]). Default 0.1.
     pub state_stale_after_s: f64,
     /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see docs/faults.md).
     /// Default none.
@@ -432,10 +386,11 @@ pub struct FaultsConfig {
 
 impl Default for FaultsConfig {
     fn default() -> Self {
+        let c = CellConfig::default();
         Self {
-            human_stale_after_s: 0.25,
-            human_lost_after_s: 1.0,
-            state_stale_after_s: 0.1,
+            human_stale_after_s: c.human_stale_after,
+            human_lost_after_s: c.human_lost_after,
+            state_stale_after_s: c.state_stale_after,
             inject: Vec::new(),
         }
     }
@@ -465,7 +420,8 @@ impl FaultsConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RunSection {
-    /// Stop after this long, s, ≥ 0; 0 runs until Ctrl-C. Default 0.
+    /// Stop after this long, s, in [0, 31536000] ([`DURATION_S`]); 0 runs until Ctrl-C.
+    /// Default 0.
     pub duration_s: f64,
     /// Print a one-line status on stderr while running. Default true.
     pub status_line: bool,
@@ -473,6 +429,10 @@ pub struct RunSection {
     /// permission the run warns and goes on time-shared. Default 40.
     pub realtime_priority: u8,
 }
+
+/// Allowed session lengths, s (`run.duration_s`, `serocs run --duration`, `serocs
+/// sim-controller --duration`): a year, which a `Duration` holds and no session needs.
+pub const DURATION_S: Range = Range::new(Bound::Inclusive(0.0), Bound::Inclusive(31_536_000.0));
 
 impl Default for RunSection {
     fn default() -> Self {
@@ -494,10 +454,12 @@ pub struct RunConfig {
     pub human: HumanConfig,
     /// `[predictor]`.
     pub predictor: PredictorConfig,
-    /// `[ssa]`.
-    pub ssa: SsaConfig,
-    /// `[cfs]`.
-    pub cfs: CfsConfig,
+    /// `[ssa]`: the safety controller's parameters, as the control crate defines them.
+    pub ssa: SsaParams,
+    /// `[cfs]`: the planner's parameters, as the control crate defines them.
+    pub cfs: CfsParams,
+    /// `[replan]`.
+    pub replan: ReplanConfig,
     /// `[rates]`.
     pub rates: RatesConfig,
     /// `[lcm]`.
@@ -579,16 +541,7 @@ fn key_prefix(key: &Option<String>) -> String {
 impl RunConfig {
     /// Reads and parses a file, then validates it. Errors name the key and its line.
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let origin = path.display().to_string();
-        let config = Self::parse(&text, &origin)?;
-        config
-            .validate()
-            .map_err(|e| locate::place_issues(e, &text, &origin))?;
-        Ok(config)
+        Self::from_sources::<&str>(Some(path), &[])
     }
 
     /// Parses TOML text (`origin` names it in errors) without validating.
@@ -601,51 +554,68 @@ impl RunConfig {
                 }
                 None => (None, None, None),
             };
+            let mut message = e.message().trim().to_string();
+            if let Some(hint) = key.as_deref().and_then(moved) {
+                message.push_str(&format!(" ({hint})"));
+            }
             ConfigError::Parse {
                 origin: origin.to_string(),
                 line,
                 column,
                 key,
-                message: e.message().trim().to_string(),
+                message,
             }
         })
     }
 
-    /// Sets one key (`section.field`) from a `--set` value. The value is parsed as TOML; a
-    /// bare word (`ros`, `/tmp/run.mcap`) is taken as a string. Does not validate: call
-    /// [`validate`](Self::validate) after the last override.
+    /// Sets one key (`section.field`, or deeper: `ssa.radii.wrist`) from a `--set` value. The
+    /// value is parsed as TOML; a bare word (`ros`, `/tmp/run.mcap`) is taken as a string.
+    /// Does not validate: call [`validate`](Self::validate) after the last override.
     pub fn apply_override(&mut self, key: &str, value: &str) -> Result<(), ConfigError> {
         let bad = |message: String| ConfigError::BadOverride {
             flag: format!("{key}={value}"),
             message,
         };
-        let (section, field) = key
-            .split_once('.')
-            .ok_or_else(|| bad("the key must be `section.field`, e.g. `ssa.d_min`".into()))?;
+        let path: Vec<&str> = key.split('.').collect();
+        if path.len() < 2 || path.iter().any(|p| p.is_empty()) {
+            return Err(bad(
+                "the key must be `section.field`, e.g. `ssa.d_min` or `ssa.radii.wrist`".into(),
+            ));
+        }
         let table = toml::Table::try_from(&*self).map_err(|e| bad(e.to_string()))?;
-        let Some(toml::Value::Table(sect)) = table.get(section) else {
+        let Some(toml::Value::Table(first)) = table.get(path[0]) else {
             return Err(bad(format!(
-                "unknown section `{section}` (sections: {})",
+                "unknown section `{}` (sections: {})",
+                path[0],
                 SECTIONS.join(", ")
             )));
         };
-        if !sect.contains_key(field) {
-            let mut known: Vec<_> = sect.keys().map(String::as_str).collect();
-            known.sort_unstable();
-            return Err(bad(format!(
-                "unknown key `{field}` in [{section}] (keys: {})",
-                known.join(", ")
-            )));
+        let mut current: &toml::Table = first;
+        for (depth, field) in path.iter().enumerate().skip(1) {
+            let here = path[..depth].join(".");
+            match current.get(*field) {
+                None => {
+                    let mut known: Vec<_> = current.keys().map(String::as_str).collect();
+                    known.sort_unstable();
+                    let hint = moved(key).map(|h| format!("; {h}")).unwrap_or_default();
+                    return Err(bad(format!(
+                        "unknown key `{field}` in [{here}] (keys: {}){hint}",
+                        known.join(", ")
+                    )));
+                }
+                Some(toml::Value::Table(t)) if depth + 1 < path.len() => current = t,
+                Some(_) if depth + 1 < path.len() => {
+                    return Err(bad(format!("`{here}.{field}` is a value, not a table")));
+                }
+                Some(_) => {}
+            }
         }
-        let candidates = override_values(value);
         // The TOML reading's complaint is the telling one (`70000` for a u16 says "integer
         // 70000", not "expected u16, got a string").
         let mut first_error: Option<String> = None;
-        for candidate in candidates {
+        for candidate in override_values(value) {
             let mut attempt = table.clone();
-            if let Some(toml::Value::Table(sect)) = attempt.get_mut(section) {
-                sect.insert(field.to_string(), candidate);
-            }
+            set_path(&mut attempt, &path, candidate);
             match RunConfig::deserialize(toml::Value::Table(attempt)) {
                 Ok(updated) => {
                     *self = updated;
@@ -668,64 +638,191 @@ impl RunConfig {
     /// Applies `key=value` flags in order.
     pub fn apply_overrides<S: AsRef<str>>(&mut self, flags: &[S]) -> Result<(), ConfigError> {
         for flag in flags {
-            let flag = flag.as_ref();
-            let (k, v) = flag
-                .split_once('=')
-                .ok_or_else(|| ConfigError::BadOverride {
-                    flag: flag.to_string(),
-                    message: "expected key=value".into(),
-                })?;
-            self.apply_override(k.trim(), v.trim())?;
+            let (k, v) = split_flag(flag.as_ref())?;
+            self.apply_override(k, v)?;
         }
         Ok(())
     }
 
     /// The file (or the defaults when `path` is `None`), then the `--set` flags, then
-    /// validation: what `serocs run --config FILE --set k=v…` uses.
+    /// validation: what `serocs run --config FILE --set k=v…` uses. A problem with a key a flag
+    /// set is reported at `--set`, one with a key of the file at its `file:line`.
     pub fn from_sources<S: AsRef<str>>(
         path: Option<&Path>,
         flags: &[S],
     ) -> Result<Self, ConfigError> {
-        let (mut config, text) = match path {
+        let (mut config, file) = match path {
             Some(p) => {
                 let text = std::fs::read_to_string(p).map_err(|source| ConfigError::Io {
                     path: p.to_path_buf(),
                     source,
                 })?;
-                (
-                    Self::parse(&text, &p.display().to_string())?,
-                    Some((text, p.display().to_string())),
-                )
+                let origin = p.display().to_string();
+                (Self::parse(&text, &origin)?, Some((text, origin)))
             }
             None => (Self::default(), None),
         };
         config.apply_overrides(flags)?;
-        config.validate().map_err(|e| match &text {
-            Some((t, origin)) => locate::place_issues(e, t, origin),
-            None => e,
+        let set: Vec<String> = flags
+            .iter()
+            .filter_map(|f| split_flag(f.as_ref()).ok())
+            .map(|(k, _)| k.to_string())
+            .collect();
+        config.validate().map_err(|e| {
+            let file = file.as_ref().map(|(t, o)| (t.as_str(), o.as_str()));
+            locate::place_issues(e, file, &set)
         })?;
         Ok(config)
     }
 
     /// Checks every range and cross-field rule; reports all problems at once, each naming its
-    /// key (`ssa.d_min: must be > 0, got -0.1`).
+    /// key (`ssa.d_min: must be > 0, got -0.1`), in file order. The bridge's own keys are
+    /// checked here; everything that becomes the [`CellConfig`] is checked by
+    /// [`CellConfig::validate`] on what [`cell_config`](Self::cell_config) builds, its keys
+    /// named as in this file.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        let issues = validate::issues(self);
+        let mut issues = validate::issues(self);
+        let mut reported: BTreeSet<String> = issues.iter().map(|i| i.key.clone()).collect();
+        if let Err(errors) = self.cell_config(self.predictor.kind).validate() {
+            for e in errors {
+                let key = file_key(&e.key);
+                // A key the bridge already faulted (a rate, in Hz, becomes a period) or the
+                // λ pair reported for both RLS filters is named once.
+                if reported.insert(key.clone()) {
+                    issues.push(Issue {
+                        key,
+                        message: rename_keys(&e.message),
+                        location: None,
+                    });
+                }
+            }
+        }
+        issues.sort_by_key(|i| section_index(&i.key));
         if issues.is_empty() {
             Ok(())
         } else {
             Err(ConfigError::Invalid(issues))
         }
     }
+
+    /// The cell configuration these settings mean, for predictor `kind` (the
+    /// `predictor.kind` key, or the `--predictor` flag that overrides it). The one place the
+    /// file's keys become the control crate's [`CellConfig`]; [`CELL_KEYS`] names, for the
+    /// messages, which file key each field comes from. Everything the file does not set
+    /// keeps the cell's default.
+    pub fn cell_config(&self, kind: PredictorKind) -> CellConfig {
+        let mut c = CellConfig {
+            period: 1.0 / self.rates.control_hz,
+            predictor: kind,
+            ssa: self.ssa.clone(),
+            cfs: self.cfs.clone(),
+            replan_distance: self.replan.distance,
+            replan_interval: self.replan.interval,
+            plan_in_tick: self.replan.in_tick,
+            human_stale_after: self.faults.human_stale_after_s,
+            human_lost_after: self.faults.human_lost_after_s,
+            state_stale_after: self.faults.state_stale_after_s,
+            ..CellConfig::default()
+        };
+        let p = &mut c.predict;
+        p.past = self.predictor.past;
+        p.future = self.predictor.future;
+        p.sample_period = 1.0 / self.rates.human_hz;
+        for rls in [&mut p.linear_rls, &mut p.nn_rls] {
+            rls.lambda1 = self.predictor.lambda1;
+            rls.lambda2 = self.predictor.lambda2;
+        }
+        c
+    }
+}
+
+/// Where [`RunConfig::cell_config`] takes each [`CellConfig`] key from, when it is not the
+/// same path (`ssa.…` and `cfs.…` are the file's sections as they are): the cell key, then
+/// the file key. A problem [`CellConfig::validate`] finds is reported under the file key.
+pub const CELL_KEYS: [(&str, &str); 14] = [
+    ("period", "rates.control_hz"),
+    ("predictor", "predictor.kind"),
+    ("predict.past", "predictor.past"),
+    ("predict.future", "predictor.future"),
+    ("predict.sample_period", "rates.human_hz"),
+    ("predict.linear_rls.lambda1", "predictor.lambda1"),
+    ("predict.nn_rls.lambda1", "predictor.lambda1"),
+    ("predict.linear_rls.lambda2", "predictor.lambda2"),
+    ("predict.nn_rls.lambda2", "predictor.lambda2"),
+    ("replan_distance", "replan.distance"),
+    ("replan_interval", "replan.interval"),
+    ("human_stale_after", "faults.human_stale_after_s"),
+    ("human_lost_after", "faults.human_lost_after_s"),
+    ("state_stale_after", "faults.state_stale_after_s"),
+];
+
+/// The file key of cell key `cell_key` (`predict.past` → `predictor.past`; `ssa.d_min` stays).
+/// A key the file cannot set (a fixed cell setting) is shown as `cell.<key>`.
+fn file_key(cell_key: &str) -> String {
+    if let Some((_, f)) = CELL_KEYS.iter().find(|(c, _)| *c == cell_key) {
+        return (*f).to_string();
+    }
+    if cell_key.starts_with("ssa.") || cell_key.starts_with("cfs.") {
+        return cell_key.to_string();
+    }
+    format!("cell.{cell_key}")
+}
+
+/// A control message that names another cell key (`must be ≥ human_stale_after (0.25)`)
+/// names the file key instead.
+fn rename_keys(message: &str) -> String {
+    let is_word = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '.';
+    let mut out = message.to_string();
+    // Only identifiers: "period" or "predictor" are also plain words of a message.
+    for (cell, file) in CELL_KEYS.iter().filter(|(c, _)| c.contains('_')) {
+        let mut from = 0;
+        while let Some(pos) = out[from..].find(cell).map(|p| p + from) {
+            let end = pos + cell.len();
+            let before = out[..pos].chars().next_back().is_some_and(is_word);
+            let after = out[end..].chars().next().is_some_and(is_word);
+            if before || after {
+                from = end;
+            } else {
+                out.replace_range(pos..end, file);
+                from = pos + file.len();
+            }
+        }
+    }
+    out
+}
+
+/// Keys an older configuration may still use, and what became of them.
+const MOVED: [(&str, &str); 6] = [
+    (
+        "ssa.wrist_radius",
+        "now `radii = { wrist = …, forearm = … }` in [ssa], --set ssa.radii.wrist=…",
+    ),
+    (
+        "ssa.forearm_radius",
+        "now `radii = { wrist = …, forearm = … }` in [ssa], --set ssa.radii.forearm=…",
+    ),
+    ("cfs.replan_distance", "now `distance` in [replan]"),
+    ("cfs.replan_interval", "now `interval` in [replan]"),
+    ("cfs.in_tick", "now `in_tick` in [replan]"),
+    (
+        "controller.speed_override",
+        "removed: FANUC's ros_relay ignores the velocity of a streamed point, so it slowed \
+         nothing; lower ssa.velocity_scale and cfs.velocity_scale, or the controller's override",
+    ),
+];
+
+fn moved(key: &str) -> Option<&'static str> {
+    MOVED.iter().find(|(k, _)| *k == key).map(|(_, h)| *h)
 }
 
 /// The section names, in file order.
-pub const SECTIONS: [&str; 11] = [
+pub const SECTIONS: [&str; 12] = [
     "controller",
     "human",
     "predictor",
     "ssa",
     "cfs",
+    "replan",
     "rates",
     "lcm",
     "ros",
@@ -733,6 +830,40 @@ pub const SECTIONS: [&str; 11] = [
     "faults",
     "run",
 ];
+
+/// Position of a key's section in the file (unknown sections last), to report in file order.
+fn section_index(key: &str) -> usize {
+    let section = key.split(['.', '[']).next().unwrap_or(key);
+    SECTIONS
+        .iter()
+        .position(|s| *s == section)
+        .unwrap_or(SECTIONS.len())
+}
+
+/// `key=value` of a `--set` flag, trimmed.
+fn split_flag(flag: &str) -> Result<(&str, &str), ConfigError> {
+    flag.split_once('=')
+        .map(|(k, v)| (k.trim(), v.trim()))
+        .ok_or_else(|| ConfigError::BadOverride {
+            flag: flag.to_string(),
+            message: "expected key=value".into(),
+        })
+}
+
+/// Puts `value` at `path` in `table` (every table on the way exists: checked by the caller).
+fn set_path(table: &mut toml::Table, path: &[&str], value: toml::Value) {
+    match path {
+        [] => {}
+        [last] => {
+            table.insert((*last).to_string(), value);
+        }
+        [first, rest @ ..] => {
+            if let Some(toml::Value::Table(t)) = table.get_mut(*first) {
+                set_path(t, rest, value);
+            }
+        }
+    }
+}
 
 /// The TOML readings of a `--set` value to try, in order: as TOML, then as a plain string.
 fn override_values(value: &str) -> Vec<toml::Value> {
@@ -788,6 +919,10 @@ mod tests {
             e.starts_with("f.toml:3:14: rates.control_hz: invalid type"),
             "{e}"
         );
+        let text = "[ssa]\nradii = { wrist = \"big\" }\n";
+        let e = RunConfig::parse(text, "f.toml").unwrap_err().to_string();
+        assert!(e.starts_with("f.toml:2:"), "{e}");
+        assert!(e.contains("ssa.radii: invalid type"), "{e}");
     }
 
     #[test]
@@ -836,6 +971,9 @@ mod tests {
         c.apply_override("ssa.d_min", "0.2").unwrap();
         c.apply_override("ssa.q_weights", "[1, 1, 2, 1, 1, 0.5]")
             .unwrap();
+        c.apply_override("ssa.radii.wrist", "0.1").unwrap();
+        c.apply_override("cfs.radii", "{ wrist = 0.12, forearm = 0.07 }")
+            .unwrap();
         c.apply_override("cfs.horizon", "40").unwrap();
         c.apply_override("human.source", "ros").unwrap();
         c.apply_override("human.topic", "/vision/wrist").unwrap();
@@ -846,9 +984,11 @@ mod tests {
         c.apply_override("controller.address", "\"10.0.0.5\"")
             .unwrap();
         assert_eq!(c.ssa.d_min, 0.2);
-        assert_eq!(c.ssa.params().q_weight[(2, 2)], 2.0);
-        assert_eq!(c.ssa.params().q_weight[(5, 5)], 0.5);
-        assert_eq!(c.ssa.params().q_weight[(0, 1)], 0.0);
+        assert_eq!(c.ssa.q_weight[(2, 2)], 2.0);
+        assert_eq!(c.ssa.q_weight[(5, 5)], 0.5);
+        assert_eq!(c.ssa.q_weight[(0, 1)], 0.0);
+        assert_eq!(c.ssa.radii.wrist, 0.1);
+        assert_eq!(c.cfs.radii.forearm, 0.07);
         assert_eq!(c.cfs.horizon, 40);
         assert_eq!(c.human.source, HumanSource::Ros);
         assert_eq!(c.human.topic, "/vision/wrist");
@@ -873,6 +1013,16 @@ mod tests {
         let e = c.apply_override("d_min", "0.2").unwrap_err().to_string();
         assert!(e.contains("section.field"), "{e}");
         let e = c
+            .apply_override("ssa.radii.elbow", "0.1")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown key `elbow` in [ssa.radii]"), "{e}");
+        let e = c
+            .apply_override("ssa.d_min.x", "0.1")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`ssa.d_min` is a value, not a table"), "{e}");
+        let e = c
             .apply_override("ssa.d_min", "near")
             .unwrap_err()
             .to_string();
@@ -884,6 +1034,29 @@ mod tests {
         let e = c.apply_overrides(&["ssa.d_min"]).unwrap_err().to_string();
         assert!(e.contains("expected key=value"), "{e}");
         assert_eq!(c, RunConfig::default(), "failed overrides change nothing");
+    }
+
+    #[test]
+    fn keys_that_moved_or_went_say_so() {
+        let mut c = RunConfig::default();
+        let e = c
+            .apply_override("controller.speed_override", "0.5")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("removed: FANUC's ros_relay ignores"), "{e}");
+        let e = c
+            .apply_override("cfs.in_tick", "true")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("now `in_tick` in [replan]"), "{e}");
+        let e = RunConfig::parse("[ssa]\nwrist_radius = 0.1\n", "f.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("f.toml:2:1: ssa.wrist_radius: unknown field `wrist_radius`"),
+            "{e}"
+        );
+        assert!(e.contains("radii = { wrist"), "{e}");
     }
 
     #[test]
@@ -899,26 +1072,178 @@ mod tests {
         let e = RunConfig::from_sources(Some(&p), &["rates.human_hz=200"])
             .unwrap_err()
             .to_string();
-        assert!(
-            e.contains("rates.human_hz: must be ≤ rates.control_hz (100), got 200"),
-            "{e}"
+        assert_eq!(
+            e,
+            "--set: rates.human_hz: must be ≤ rates.control_hz (100), got 200"
         );
         let e = RunConfig::from_sources(None::<&Path>, &["ssa.d_min=0"])
             .unwrap_err()
             .to_string();
-        assert_eq!(e, "ssa.d_min: must be > 0, got 0");
+        assert_eq!(e, "--set: ssa.d_min: must be > 0, got 0");
+        // A flag overriding a key of the file is where the value came from.
+        let e = RunConfig::from_sources(Some(&p), &["ssa.d_min=-1"])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(e, "--set: ssa.d_min: must be > 0, got -1");
+    }
+
+    /// The disagreements of issue #11: each one answered once, by the control crate's rule,
+    /// with the key and where it was set.
+    #[test]
+    fn the_config_accepts_exactly_what_control_accepts() {
+        let set = |flag: &str| RunConfig::from_sources(None::<&Path>, &[flag]);
+        let err = |flag: &str| set(flag).unwrap_err().to_string();
+        // cfs.horizon: the planner's 63, not the telemetry's 64.
+        assert!(set("cfs.horizon=63").is_ok());
+        assert_eq!(
+            err("cfs.horizon=64"),
+            "--set: cfs.horizon: must be in [2, 63], got 64"
+        );
+        // predictor.past: the predictor's 16, one message style for every bad value.
+        assert!(set("predictor.past=16").is_ok());
+        assert_eq!(
+            err("predictor.past=17"),
+            "--set: predictor.past: must be in [1, 16], got 17"
+        );
+        assert_eq!(
+            err("predictor.past=1001"),
+            "--set: predictor.past: must be in [1, 16], got 1001"
+        );
+        // predictor.lambda2: the paper's constant gain (0) is accepted, 2 and 3 are not; the
+        // pair set for both RLS filters is reported once.
+        let c = RunConfig::from_sources(
+            None::<&Path>,
+            &["predictor.lambda1=1", "predictor.lambda2=0"],
+        )
+        .unwrap();
+        let cell = c.cell_config(c.predictor.kind);
+        assert_eq!(
+            cell.predict.nn_rls,
+            serocs_control::predict::RlsConfig::CONSTANT_GAIN
+        );
+        assert_eq!(cell.predict.linear_rls.lambda2, 0.0);
+        for bad in ["2", "3"] {
+            assert_eq!(
+                err(&format!("predictor.lambda2={bad}")),
+                format!("--set: predictor.lambda2: must be in [0, 2), got {bad}")
+            );
+        }
+        // And what control refused after the models were trained is refused at once.
+        assert_eq!(
+            err("predictor.future=9"),
+            "--set: predictor.future: must be in [1, 8], got 9"
+        );
     }
 
     #[test]
-    fn default_ssa_section_is_the_controllers_default() {
-        assert_eq!(SsaConfig::default().params(), SsaParams::default());
+    fn every_cell_key_is_reported_under_its_file_key() {
+        let cases = [
+            ("predictor.past", "0"),
+            ("predictor.future", "0"),
+            ("predictor.lambda1", "1.5"),
+            ("predictor.lambda2", "-1"),
+            ("replan.distance", "-1"),
+            ("replan.interval", "0"),
+            ("faults.human_stale_after_s", "0"),
+            ("faults.human_lost_after_s", "-1"),
+            ("faults.state_stale_after_s", "0"),
+            ("ssa.radii.wrist", "-1"),
+            ("ssa.q_weights", "[1, 1, 0, 1, 1, 1]"),
+            ("cfs.tolerance", "0"),
+            ("cfs.radii.forearm", "nan"),
+        ];
+        for (key, bad) in cases {
+            let mut c = RunConfig::default();
+            c.apply_override(key, bad).unwrap();
+            let Err(ConfigError::Invalid(issues)) = c.validate() else {
+                panic!("{key} = {bad} was accepted");
+            };
+            let keys: Vec<_> = issues.iter().map(|i| i.key.as_str()).collect();
+            let want = if key == "ssa.q_weights" {
+                "ssa.q_weights[2]"
+            } else {
+                key
+            };
+            assert_eq!(keys, [want], "{key} = {bad}");
+        }
+        // Every mapped file key exists in the file's form, and every mapping is one a test
+        // above or `the_config_accepts_exactly_what_control_accepts` exercises.
+        let table = toml::Table::try_from(RunConfig::default()).unwrap();
+        for (cell, file) in CELL_KEYS {
+            let (section, field) = file.split_once('.').unwrap();
+            assert!(
+                table[section].as_table().unwrap().contains_key(field),
+                "{cell} → {file}"
+            );
+        }
+        // A cross-field message names the file's keys.
         let mut c = RunConfig::default();
-        c.ssa.eta = 0.0;
-        c.ssa.retreat_scale = 2.0;
-        // The control crate's own validation agrees with ours.
-        assert!(c.ssa.params().validate().is_err());
-        let keys: Vec<_> = validate::issues(&c).into_iter().map(|i| i.key).collect();
-        assert_eq!(keys, ["ssa.eta", "ssa.retreat_scale"]);
+        c.faults.human_lost_after_s = 0.1;
+        assert_eq!(
+            c.validate().unwrap_err().to_string(),
+            "faults.human_lost_after_s: must be ≥ faults.human_stale_after_s (0.25), got 0.1"
+        );
+    }
+
+    #[test]
+    fn problems_from_the_file_and_the_flags_come_in_file_order() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.toml");
+        std::fs::write(
+            &p,
+            "[cfs]\ndt = 0.1\nhorizon = 64\n[run]\nduration_s = -1\n",
+        )
+        .unwrap();
+        let e = RunConfig::from_sources(Some(&p), &["predictor.past=17"])
+            .unwrap_err()
+            .to_string();
+        let f = p.display();
+        assert_eq!(
+            e,
+            format!(
+                "--set: predictor.past: must be in [1, 16], got 17\n\
+                 {f}:3: cfs.horizon: must be in [2, 63], got 64\n\
+                 {f}:5: run.duration_s: must be in [0, 31536000], got -1"
+            )
+        );
+    }
+
+    #[test]
+    fn cell_config_is_what_the_file_says_and_the_cells_defaults_otherwise() {
+        let d = RunConfig::default();
+        let cell = CellConfig::default();
+        let c = d.cell_config(PredictorKind::LinearRls);
+        assert_eq!(c.predictor, PredictorKind::LinearRls);
+        assert_eq!(c.period, 1.0 / d.rates.control_hz);
+        assert_eq!(c.predict.sample_period, 1.0 / d.rates.human_hz);
+        assert_eq!(c.ssa, d.ssa);
+        assert_eq!(c.cfs, d.cfs);
+        assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
+        // Everything else is the cell's and the predictor's default: one default per value.
+        let c = CellConfig {
+            plan_in_tick: cell.plan_in_tick,
+            period: cell.period,
+            predictor: cell.predictor,
+            ..c
+        };
+        assert_eq!(c, cell);
+
+        let mut r = RunConfig::default();
+        r.rates.control_hz = 250.0;
+        r.rates.human_hz = 10.0;
+        r.predictor.lambda1 = 0.99;
+        r.predictor.lambda2 = 0.5;
+        r.replan.distance = 0.4;
+        r.faults.state_stale_after_s = 0.2;
+        let c = r.cell_config(PredictorKind::SemiAdaptive);
+        assert_eq!(c.period, 0.004);
+        assert_eq!(c.predict.sample_period, 0.1);
+        assert_eq!(
+            (c.predict.linear_rls.lambda1, c.predict.nn_rls.lambda2),
+            (0.99, 0.5)
+        );
+        assert_eq!(c.replan_distance, 0.4);
+        assert_eq!(c.state_stale_after, 0.2);
     }
 
     #[test]

@@ -33,7 +33,7 @@ use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
 use serocs_bridge::rt::{Ticker, Trigger};
 use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
-use serocs_control::cell::{Cell, CellConfig, CellInput, MeasuredState};
+use serocs_control::cell::{Cell, CellInput, MeasuredState};
 use serocs_control::cfs::CfsPlanner;
 use serocs_control::metrics::{Frame, TrialAccumulator};
 use serocs_control::predict::PredictorKind;
@@ -102,34 +102,6 @@ fn predictor_kind(cfg: &RunConfig, flag: Option<&str>) -> anyhow::Result<Predict
     }
 }
 
-fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
-    let mut c = CellConfig {
-        period: 1.0 / cfg.rates.control_hz,
-        predictor: kind,
-        ..CellConfig::default()
-    };
-    c.predict.past = cfg.predictor.past;
-    c.predict.future = cfg.predictor.future;
-    c.predict.sample_period = 1.0 / cfg.rates.human_hz;
-    c.predict.nn_rls.lambda1 = cfg.predictor.lambda1;
-    c.predict.nn_rls.lambda2 = cfg.predictor.lambda2;
-    c.predict.linear_rls.lambda1 = cfg.predictor.lambda1;
-    c.predict.linear_rls.lambda2 = cfg.predictor.lambda2;
-    c.ssa = cfg.ssa.params();
-    c.cfs.horizon = cfg.cfs.horizon;
-    c.cfs.dt = cfg.cfs.dt;
-    c.cfs.max_iterations = cfg.cfs.max_iterations;
-    c.cfs.tolerance = cfg.cfs.tolerance;
-    c.replan_distance = cfg.cfs.replan_distance;
-    c.replan_interval = cfg.cfs.replan_interval;
-    // Replans run on the planner thread unless asked: a solve is several periods at 250 Hz.
-    c.plan_in_tick = cfg.cfs.in_tick;
-    c.human_stale_after = cfg.faults.human_stale_after_s;
-    c.human_lost_after = cfg.faults.human_lost_after_s;
-    c.state_stale_after = cfg.faults.state_stale_after_s;
-    c
-}
-
 pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let mut set = args.set.clone();
     if let Some(d) = args.duration {
@@ -158,7 +130,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let model =
         RobotModel::from_urdf_path(&urdf).with_context(|| format!("loading {}", urdf.display()))?;
     let workcell = Workcell::experiment(&model)?;
-    let cell_cfg = cell_config(&cfg, kind);
+    let cell_cfg = cfg.cell_config(kind);
     let model_file =
         (!cfg.predictor.model.as_os_str().is_empty()).then(|| cfg.predictor.model.clone());
     let trained = models(model_file.as_deref(), &cell_cfg.predict, args.quiet)?;
@@ -666,24 +638,5 @@ fn start_ros(
             tracing::warn!("ROS 1 node not started: {e}");
             None
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn run_defaults_mean_what_the_cell_defaults_mean() {
-        // A key that maps onto a cell field of another meaning shows up as a changed default.
-        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
-        let cell = CellConfig::default();
-        assert_eq!(c.replan_distance, cell.replan_distance);
-        assert_eq!(c.replan_interval, cell.replan_interval);
-        assert_eq!(c.human_stale_after, cell.human_stale_after);
-        assert_eq!(c.human_lost_after, cell.human_lost_after);
-        assert_eq!(c.state_stale_after, cell.state_stale_after);
-        assert_eq!(c.cfs.horizon, RunConfig::default().cfs.horizon);
-        assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
     }
 }

@@ -1,8 +1,10 @@
 //! Maps byte offsets in a TOML file to line/column and key paths, and key paths back to lines,
 //! so every configuration error can say `file:line: section.key: …`.
 //!
-//! The run configuration is two levels deep (`[section]` then `key = value`), which is all this
-//! scanner understands; for anything else it returns `None` and the error simply has no key.
+//! The scanner understands `[table]` headers (dotted ones too, `[ssa.radii]`) and
+//! `key = value` lines (dotted keys too); a key inside an inline table
+//! (`radii = { wrist = 0.1 }`) is found at the line of the table's key. For anything else it
+//! returns `None` and the error simply has no line.
 
 use super::ConfigError;
 
@@ -89,10 +91,20 @@ pub(super) fn key_at(text: &str, offset: usize) -> Option<String> {
     None
 }
 
-/// The 1-based line where `key_path` (`section.key`, optionally with an `[index]` suffix) is
-/// set in `text`.
+/// The 1-based line where `key_path` (`section.key`, deeper paths, optionally with an
+/// `[index]` suffix) is set in `text`: the key itself, else the nearest enclosing key that is
+/// set (an inline table, `radii = { … }`, holds `ssa.radii.wrist`).
 pub(super) fn line_of(text: &str, key_path: &str) -> Option<usize> {
-    let wanted = key_path.split('[').next().unwrap_or(key_path);
+    let mut wanted = key_path.split('[').next().unwrap_or(key_path);
+    loop {
+        if let Some(line) = exact_line_of(text, wanted) {
+            return Some(line);
+        }
+        wanted = &wanted[..wanted.rfind('.')?];
+    }
+}
+
+fn exact_line_of(text: &str, wanted: &str) -> Option<usize> {
     let mut table = String::new();
     for (i, line) in text.lines().enumerate() {
         if let Some(h) = header(line) {
@@ -108,12 +120,32 @@ pub(super) fn line_of(text: &str, key_path: &str) -> Option<usize> {
     None
 }
 
-/// Adds the file and line to each validation issue whose key is set in `text`.
-pub(super) fn place_issues(err: ConfigError, text: &str, origin: &str) -> ConfigError {
+/// Whether `--set set_key` set the key of issue `issue_key` (itself, or a table holding it:
+/// `--set ssa.radii={…}` sets `ssa.radii.wrist`, `--set human.anchor=[…]` sets
+/// `human.anchor[1]`).
+fn set_by(set_key: &str, issue_key: &str) -> bool {
+    let base = issue_key.split('[').next().unwrap_or(issue_key);
+    base == set_key
+        || base
+            .strip_prefix(set_key)
+            .is_some_and(|r| r.starts_with('.'))
+}
+
+/// Says where each validation issue's key was set: `--set` when a flag in `set` set it
+/// (flags apply after the file), else `file:line` when `file` (text, origin) sets it.
+pub(super) fn place_issues(
+    err: ConfigError,
+    file: Option<(&str, &str)>,
+    set: &[String],
+) -> ConfigError {
     match err {
         ConfigError::Invalid(mut issues) => {
             for issue in &mut issues {
-                if let Some(line) = line_of(text, &issue.key) {
+                if set.iter().any(|k| set_by(k, &issue.key)) {
+                    issue.location = Some("--set".into());
+                } else if let Some((text, origin)) = file
+                    && let Some(line) = line_of(text, &issue.key)
+                {
                     issue.location = Some(format!("{origin}:{line}"));
                 }
             }
@@ -145,5 +177,24 @@ mod tests {
         assert_eq!(line_of(TEXT, "ssa.d_min"), Some(4));
         assert_eq!(line_of(TEXT, "ssa.eta[1]"), Some(5));
         assert_eq!(line_of(TEXT, "cfs.horizon"), None);
+    }
+
+    #[test]
+    fn nested_keys_map_to_their_own_line_or_their_table_s() {
+        let text = "[ssa]\nradii = { wrist = -1.0, forearm = 0.05 }\n[cfs]\nradii.wrist = 0.1\n\
+                    [cfs.radii]\nforearm = 0.2\n";
+        assert_eq!(line_of(text, "ssa.radii.wrist"), Some(2));
+        assert_eq!(line_of(text, "cfs.radii.wrist"), Some(4));
+        assert_eq!(line_of(text, "cfs.radii.forearm"), Some(6));
+        assert_eq!(line_of(text, "ssa.d_min"), None);
+    }
+
+    #[test]
+    fn a_key_set_on_the_command_line_is_placed_there() {
+        assert!(set_by("ssa.d_min", "ssa.d_min"));
+        assert!(set_by("ssa.radii", "ssa.radii.wrist"));
+        assert!(set_by("human.anchor", "human.anchor[1]"));
+        assert!(!set_by("ssa.d", "ssa.d_min"));
+        assert!(!set_by("ssa.radii.wrist", "ssa.radii"));
     }
 }

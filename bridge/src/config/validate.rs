@@ -1,11 +1,18 @@
-//! Range and consistency checks of a parsed [`RunConfig`]. Every rule names the key it is
-//! about, so the message can point at the line in the file.
+//! The bridge's own checks of a parsed [`RunConfig`]: its addresses, ports, URLs, names,
+//! paths and rates, and the rules between sections. The control parameters (`[ssa]`, `[cfs]`,
+//! the predictor's window and λ, `[replan]`, the fault thresholds) are not checked here: they
+//! are checked once, by the control crate, on the cell configuration they become
+//! ([`RunConfig::validate`]). Every rule names the key it is about, so the message can point
+//! at the line in the file.
 
 use std::fmt;
 
-use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS};
+use serocs_control::params::{ParamErrors, Range};
 
-use super::{HumanSource, RunConfig};
+use super::{
+    CHUNK_SIZE_KIB, CONTROL_HZ, ControllerMode, DURATION_S, FLUSH_INTERVAL_S, HumanSource,
+    J23_COUPLING, RECORD_QUEUE, RunConfig,
+};
 
 /// One problem with one key.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -14,7 +21,7 @@ pub struct Issue {
     pub key: String,
     /// What is wrong, with the offending value.
     pub message: String,
-    /// `file:line` when the key is set in a file.
+    /// Where the key was set: `file:line`, or `--set` for a command-line override.
     pub location: Option<String>,
 }
 
@@ -27,44 +34,20 @@ impl fmt::Display for Issue {
     }
 }
 
-struct Checks(Vec<Issue>);
+/// The rules that are the bridge's alone, on top of the control crate's range checks.
+struct Checks(ParamErrors);
 
 impl Checks {
     fn fail(&mut self, key: impl Into<String>, message: impl Into<String>) {
-        self.0.push(Issue {
-            key: key.into(),
-            message: message.into(),
-            location: None,
-        });
-    }
-
-    fn positive(&mut self, key: &str, v: f64) {
-        if !(v.is_finite() && v > 0.0) {
-            self.fail(key, format!("must be > 0, got {v}"));
-        }
-    }
-
-    fn non_negative(&mut self, key: &str, v: f64) {
-        if !(v.is_finite() && v >= 0.0) {
-            self.fail(key, format!("must be ≥ 0, got {v}"));
-        }
-    }
-
-    fn in_range(&mut self, key: &str, v: f64, lo_open: f64, hi_closed: f64) {
-        if !(v.is_finite() && v > lo_open && v <= hi_closed) {
-            self.fail(key, format!("must be in ({lo_open}, {hi_closed}], got {v}"));
-        }
-    }
-
-    fn count(&mut self, key: &str, v: usize, lo: usize, hi: usize) {
-        if v < lo || v > hi {
-            self.fail(key, format!("must be in [{lo}, {hi}], got {v}"));
-        }
+        self.0.push(key, message);
     }
 
     fn non_empty(&mut self, key: &str, v: &str, why: &str) {
         if v.trim().is_empty() {
-            self.fail(key, format!("must not be empty {why}"));
+            self.fail(
+                key,
+                format!("must not be empty {why}").trim_end().to_string(),
+            );
         }
     }
 
@@ -80,12 +63,21 @@ impl Checks {
     }
 }
 
-/// Every problem of `c`, in file order.
+/// Every problem of the bridge's own keys of `c`, in file order.
 pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
-    let mut k = Checks(Vec::new());
+    let mut k = Checks(ParamErrors::new());
 
     let ctl = &c.controller;
     k.non_empty("controller.address", &ctl.address, "");
+    if ctl.mode == ControllerMode::Fanuc
+        && !ctl.address.trim().is_empty()
+        && ctl.address.parse::<std::net::IpAddr>().is_err()
+    {
+        k.fail(
+            "controller.address",
+            format!("`{}` is not an IP address", ctl.address),
+        );
+    }
     for (key, port) in [
         ("controller.motion_port", ctl.motion_port),
         ("controller.state_port", ctl.state_port),
@@ -103,16 +95,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             ),
         );
     }
-    if !ctl.j23_coupling.is_finite() || ctl.j23_coupling.abs() > 10.0 {
-        k.fail(
-            "controller.j23_coupling",
-            format!(
-                "must be a finite factor in [-10, 10], got {}",
-                ctl.j23_coupling
-            ),
-        );
-    }
-    k.in_range("controller.speed_override", ctl.speed_override, 0.0, 1.0);
+    k.0.check("controller.j23_coupling", ctl.j23_coupling, J23_COUPLING);
 
     let h = &c.human;
     match h.source {
@@ -146,7 +129,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
                     );
                 }
             }
-            k.positive("human.frame_rate_hz", h.frame_rate_hz);
+            k.0.check("human.frame_rate_hz", h.frame_rate_hz, Range::POSITIVE);
         }
         HumanSource::Sim => {
             if h.motions.is_empty() {
@@ -179,39 +162,13 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             ),
         );
     }
-    k.count("predictor.past", p.past, 1, 1000);
-    k.count("predictor.future", p.future, 1, MAX_PREDICTION_STEPS);
-    k.in_range("predictor.lambda1", p.lambda1, 0.0, 1.0);
-    k.positive("predictor.lambda2", p.lambda2);
 
-    let s = &c.ssa;
-    k.positive("ssa.d_min", s.d_min);
-    k.non_negative("ssa.k_phi", s.k_phi);
-    k.positive("ssa.eta", s.eta);
-    for (i, w) in s.q_weights.iter().enumerate() {
-        k.positive(&format!("ssa.q_weights[{i}]"), *w);
-    }
-    k.non_negative("ssa.wrist_radius", s.wrist_radius);
-    k.non_negative("ssa.forearm_radius", s.forearm_radius);
-    k.in_range("ssa.velocity_scale", s.velocity_scale, 0.0, 1.0);
-    k.in_range("ssa.retreat_scale", s.retreat_scale, 0.0, 1.0);
-
-    let f = &c.cfs;
-    k.count("cfs.horizon", f.horizon, 2, MAX_PLAN_POINTS);
-    k.positive("cfs.dt", f.dt);
-    k.count("cfs.max_iterations", f.max_iterations, 1, 1000);
-    k.positive("cfs.tolerance", f.tolerance);
-    k.positive("cfs.replan_distance", f.replan_distance);
-    k.positive("cfs.replan_interval", f.replan_interval);
-
+    // The rates are Hz here; the cell's periods are their inverses, checked by the control
+    // crate (a rate faulted here is not reported again as a period).
     let r = &c.rates;
-    k.positive("rates.control_hz", r.control_hz);
-    k.positive("rates.human_hz", r.human_hz);
-    if r.control_hz.is_finite()
-        && r.human_hz.is_finite()
-        && r.human_hz > r.control_hz
-        && r.control_hz > 0.0
-    {
+    k.0.check("rates.control_hz", r.control_hz, CONTROL_HZ);
+    k.0.check("rates.human_hz", r.human_hz, Range::POSITIVE);
+    if r.control_hz.is_finite() && r.human_hz.is_finite() && r.human_hz > r.control_hz {
         k.fail(
             "rates.human_hz",
             format!(
@@ -221,14 +178,9 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         );
     }
 
-    if c.lcm.enabled {
-        let u = &c.lcm.url;
-        if !(u.starts_with("udpm://") || u.starts_with("memq://") || u.starts_with("file://")) {
-            k.fail(
-                "lcm.url",
-                format!("must be an LCM URL (udpm://host:port?ttl=N), got `{u}`"),
-            );
-        }
+    // `serocs run` parses the URL whether or not it publishes: the LCM human source uses it.
+    if let Err(e) = crate::lcm::LcmUrl::parse(&c.lcm.url) {
+        k.fail("lcm.url", e.to_string());
     }
 
     let ros = &c.ros;
@@ -259,42 +211,42 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             "when record.enabled = true",
         );
     }
-    if !(1..=65536).contains(&rec.chunk_size_kib) {
-        k.fail(
-            "record.chunk_size_kib",
-            format!("must be in [1, 65536], got {}", rec.chunk_size_kib),
-        );
-    }
-    k.positive("record.flush_interval_s", rec.flush_interval_s);
-    k.count("record.queue_capacity", rec.queue_capacity, 1, 1 << 20);
+    k.0.check_count("record.chunk_size_kib", rec.chunk_size_kib, CHUNK_SIZE_KIB);
+    k.0.check(
+        "record.flush_interval_s",
+        rec.flush_interval_s,
+        FLUSH_INTERVAL_S,
+    );
+    k.0.check_count(
+        "record.queue_capacity",
+        rec.queue_capacity as u64,
+        RECORD_QUEUE,
+    );
 
-    let fl = &c.faults;
-    k.positive("faults.human_stale_after_s", fl.human_stale_after_s);
-    k.positive("faults.human_lost_after_s", fl.human_lost_after_s);
-    if fl.human_lost_after_s < fl.human_stale_after_s {
-        k.fail(
-            "faults.human_lost_after_s",
-            format!(
-                "must be ≥ faults.human_stale_after_s ({}), got {}",
-                fl.human_stale_after_s, fl.human_lost_after_s
-            ),
-        );
-    }
-    k.positive("faults.state_stale_after_s", fl.state_stale_after_s);
-    for (i, spec) in fl.inject.iter().enumerate() {
+    for (i, spec) in c.faults.inject.iter().enumerate() {
         if let Err(e) = spec.parse::<crate::drill::Injection>() {
             k.fail(format!("faults.inject[{i}]"), e.to_string());
         }
     }
 
-    k.non_negative("run.duration_s", c.run.duration_s);
-    k.count(
-        "run.realtime_priority",
-        usize::from(c.run.realtime_priority),
-        0,
-        usize::from(crate::rt::realtime::MAX_PRIORITY),
-    );
-    k.0
+    k.0.check("run.duration_s", c.run.duration_s, DURATION_S);
+    if c.run.realtime_priority > crate::rt::realtime::MAX_PRIORITY {
+        k.fail(
+            "run.realtime_priority",
+            format!(
+                "must be in [0, {}], got {}",
+                crate::rt::realtime::MAX_PRIORITY,
+                c.run.realtime_priority
+            ),
+        );
+    }
+    k.0.into_iter()
+        .map(|e| Issue {
+            key: e.key,
+            message: e.message,
+            location: None,
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -306,19 +258,18 @@ mod tests {
     }
 
     #[test]
-    fn fault_settings_and_drills_name_their_key() {
+    fn drills_name_their_index() {
         let mut c = RunConfig::default();
-        c.faults.human_lost_after_s = 0.1;
         c.faults.inject = vec!["estop@1+1".into(), "meteor@2".into()];
         let found = issues(&c);
         assert_eq!(
             found.iter().map(|i| i.key.as_str()).collect::<Vec<_>>(),
-            vec!["faults.human_lost_after_s", "faults.inject[1]"]
+            vec!["faults.inject[1]"]
         );
         assert!(
-            found[1].message.contains("unknown fault kind `meteor`"),
+            found[0].message.contains("unknown fault kind `meteor`"),
             "{:?}",
-            found[1]
+            found[0]
         );
     }
 
@@ -330,37 +281,33 @@ mod tests {
     #[test]
     fn each_rule_names_its_key() {
         let mut c = RunConfig::default();
-        c.ssa.d_min = -0.1;
-        c.ssa.wrist_radius = -1.0;
-        c.ssa.q_weights[2] = 0.0;
         c.rates.control_hz = f64::NAN;
         c.controller.motion_port = 0;
-        c.controller.speed_override = 1.5;
+        c.controller.j23_coupling = 11.0;
         c.predictor.model = "/nonexistent/serocs-models.json".into();
-        c.predictor.lambda1 = 1.01;
         c.human.motions = vec![0, 7];
-        c.cfs.horizon = 65;
         c.record.chunk_size_kib = 0;
+        c.record.flush_interval_s = 7200.0;
         c.run.duration_s = -1.0;
+        c.run.realtime_priority = 100;
         assert_eq!(
             keys(&c),
             [
                 "controller.motion_port",
-                "controller.speed_override",
+                "controller.j23_coupling",
                 "human.motions[1]",
                 "predictor.model",
-                "predictor.lambda1",
-                "ssa.d_min",
-                "ssa.q_weights[2]",
-                "ssa.wrist_radius",
-                "cfs.horizon",
                 "rates.control_hz",
                 "record.chunk_size_kib",
+                "record.flush_interval_s",
                 "run.duration_s",
+                "run.realtime_priority",
             ]
         );
-        let first = &issues(&c)[5];
-        assert_eq!(first.to_string(), "ssa.d_min: must be > 0, got -0.1");
+        assert_eq!(
+            issues(&c)[4].to_string(),
+            "rates.control_hz: must be in [1, 1000], got NaN"
+        );
     }
 
     #[test]
@@ -391,7 +338,7 @@ mod tests {
     }
 
     #[test]
-    fn ports_rates_and_urls() {
+    fn ports_addresses_rates_and_urls() {
         let mut c = RunConfig::default();
         c.controller.state_port = c.controller.motion_port;
         c.rates.human_hz = 200.0;
@@ -408,8 +355,22 @@ mod tests {
                 "ros.node_name"
             ]
         );
-        c.lcm.enabled = false;
         c.ros.enabled = false;
-        assert_eq!(keys(&c), ["controller.state_port", "rates.human_hz"]);
+        assert_eq!(
+            keys(&c),
+            ["controller.state_port", "rates.human_hz", "lcm.url"]
+        );
+        // `serocs run` speaks udpm:// only: what it cannot open is refused here, not after
+        // the models are trained.
+        c.lcm.url = "memq://".into();
+        assert!(issues(&c)[2].message.contains("only udpm://"), "{c:?}");
+        // A real controller is reached by IP address.
+        let mut c = RunConfig::default();
+        c.controller.address = "robot.lab".into();
+        assert_eq!(keys(&c), Vec::<String>::new(), "not read in mode sim");
+        c.controller.mode = ControllerMode::Fanuc;
+        assert_eq!(keys(&c), ["controller.address"]);
+        c.controller.address = "192.168.0.10".into();
+        assert_eq!(keys(&c), Vec::<String>::new());
     }
 }

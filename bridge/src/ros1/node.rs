@@ -59,7 +59,18 @@ impl NodeOptions {
     /// `ROS_NAMESPACE`) and ROS command-line arguments (`__name:=`, `__ns:=`, `__master:=`,
     /// `__ip:=`, `from:=to`), the arguments winning.
     pub fn from_env<S: AsRef<str>>(default_name: &str, args: &[S]) -> Self {
-        let env = |k: &str| std::env::var(k).ok().filter(|v| !v.is_empty());
+        Self::from_env_with(default_name, args, |k| std::env::var(k).ok())
+    }
+
+    /// [`from_env`](Self::from_env) with the environment given as a lookup, so a caller can
+    /// put its own defaults under it (the run configuration's `ros.master_uri`) and tests
+    /// need not change the process environment. Empty values count as unset.
+    pub fn from_env_with<S: AsRef<str>>(
+        default_name: &str,
+        args: &[S],
+        lookup: impl Fn(&str) -> Option<String>,
+    ) -> Self {
+        let env = |k: &str| lookup(k).filter(|v| !v.is_empty());
         let a = names::parse_args(args);
         let host = a.host.clone().unwrap_or_else(|| {
             names::advertised_host(env("ROS_HOSTNAME").as_deref(), env("ROS_IP").as_deref())

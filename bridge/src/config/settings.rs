@@ -1,0 +1,356 @@
+//! What each component of `serocs run` is started with, built from a validated [`RunConfig`]
+//! without any I/O: the simulated controller and the FANUC client, the human feed, LCM, the
+//! ROS node, the recorder and the loop (the cell's is [`RunConfig::cell_config`]). These are
+//! the only readers of the file's keys besides validation, which is what lets a test check
+//! that every key docs/serocs.toml documents changes something `serocs run` runs with.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use nalgebra::Vector3;
+use serocs_control::motion::JointVector;
+use serocs_control::sim::sensing::SensorParams;
+
+use super::{ConfigError, ControllerMode, Endianness, HumanSource, Issue, RunConfig};
+use crate::fanuc::client::FanucClientConfig;
+use crate::fanuc::codec::ByteOrder;
+use crate::fanuc::joints::JointConversion;
+use crate::fanuc::sim::SimConfig;
+use crate::human_feed::PlacementKind;
+use crate::lcm::LcmUrl;
+use crate::record::RecorderOptions;
+use crate::ros1::NodeOptions;
+
+/// How `serocs run` reaches the robot (`[controller]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerLink {
+    /// The embedded simulated controller to start first (mode `sim`); `None` for a real
+    /// controller (mode `fanuc`).
+    pub sim: Option<SimConfig>,
+    /// The client's settings. With the simulator its addresses are the ones asked for
+    /// (loopback, port 0: the kernel picks); connect to the ones the started simulator
+    /// reports, with [`ControllerLink::client_for`].
+    pub client: FanucClientConfig,
+}
+
+impl ControllerLink {
+    /// The client settings for a simulator that listens at `motion` and `state`.
+    pub fn client_for(&self, motion: SocketAddr, state: SocketAddr) -> FanucClientConfig {
+        FanucClientConfig {
+            motion_addr: motion,
+            state_addr: state,
+            ..self.client
+        }
+    }
+}
+
+/// Where the human's wrist observations come from (`[human]`, and `rates.human_hz` for the
+/// simulated tracker).
+#[derive(Debug, Clone, PartialEq)]
+pub enum HumanFeedSpec {
+    /// `human.source = "sim"`: the simulated human performing `motions`, seen through the
+    /// simulated tracker.
+    Sim {
+        /// Action labels performed in order, repeating.
+        motions: Vec<u8>,
+        /// Seed of the human's variability.
+        seed: u64,
+        /// The simulated tracker.
+        sensor: SensorParams,
+        /// Seed of the tracker's noise.
+        sensor_seed: u64,
+    },
+    /// `human.source = "csv"`: recorded trajectories, looping, seen through the simulated
+    /// tracker.
+    Recorded {
+        /// A CSV trajectory file or a human_assembly directory.
+        path: PathBuf,
+        /// Frame rate of a human_assembly recording, Hz.
+        frame_rate_hz: f64,
+        /// How the recording is put into `base_link`.
+        placement: PlacementKind,
+        /// Where each trajectory's mean wrist is placed, m.
+        anchor: Vector3<f64>,
+        /// The simulated tracker.
+        sensor: SensorParams,
+        /// Seed of the tracker's noise.
+        sensor_seed: u64,
+    },
+    /// `human.source = "ros"`: the samples the ROS node receives (topic and frame in
+    /// [`RosSettings`]).
+    Ros,
+    /// `human.source = "lcm"`: `serocs.human_input_t` messages.
+    Lcm {
+        /// The LCM channel.
+        channel: String,
+        /// The LCM network (`lcm.url`).
+        url: LcmUrl,
+    },
+}
+
+/// What the ROS 1 node of `serocs run` is started with (`[ros]`, `human.topic`,
+/// `human.frame`).
+#[derive(Debug, Clone)]
+pub struct RosSettings {
+    /// Name, namespace, master, remappings: the ROS command-line arguments first, then the
+    /// environment (`ROS_MASTER_URI`, `ROS_NAMESPACE`, …), then `[ros]`.
+    pub node: NodeOptions,
+    /// The wrist topic it subscribes to.
+    pub wrist_topic: String,
+    /// The frame wrist points must be in.
+    pub wrist_frame: String,
+}
+
+/// The control loop's own settings (`rates.control_hz`, `[run]`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopSettings {
+    /// Period of the tick.
+    pub period: Duration,
+    /// Stop after this long; `None` runs until Ctrl-C (`run.duration_s = 0`).
+    pub duration: Option<Duration>,
+    /// Print the status line.
+    pub status_line: bool,
+    /// SCHED_FIFO priority of the control thread; `None` keeps it time-shared.
+    pub realtime_priority: Option<u8>,
+}
+
+fn invalid(key: &str, message: String) -> ConfigError {
+    ConfigError::Invalid(vec![Issue {
+        key: key.into(),
+        message,
+        location: None,
+    }])
+}
+
+impl RunConfig {
+    /// The controller link: the simulator (mode `sim`, its arm starting at `initial`) or the
+    /// configured controller's address and ports (mode `fanuc`), with the byte order and the
+    /// J2/J3 coupling for both.
+    pub fn controller_link(&self, initial: JointVector) -> Result<ControllerLink, ConfigError> {
+        let c = &self.controller;
+        let byte_order = match c.endianness {
+            Endianness::Big => ByteOrder::BigEndian,
+            Endianness::Little => ByteOrder::LittleEndian,
+        };
+        let conversion = JointConversion {
+            j23_factor: c.j23_coupling,
+        };
+        let (sim, mut client) = match c.mode {
+            ControllerMode::Sim => {
+                let sim = SimConfig {
+                    initial_positions: initial,
+                    byte_order,
+                    conversion,
+                    ..SimConfig::ephemeral()
+                };
+                let client = FanucClientConfig::new(
+                    SocketAddr::new(sim.bind, sim.motion_port),
+                    SocketAddr::new(sim.bind, sim.state_port),
+                );
+                (Some(sim), client)
+            }
+            ControllerMode::Fanuc => {
+                let ip: std::net::IpAddr = c.address.parse().map_err(|_| {
+                    invalid(
+                        "controller.address",
+                        format!("`{}` is not an IP address", c.address),
+                    )
+                })?;
+                let client = FanucClientConfig::new(
+                    SocketAddr::new(ip, c.motion_port),
+                    SocketAddr::new(ip, c.state_port),
+                );
+                (None, client)
+            }
+        };
+        client.byte_order = byte_order;
+        client.motion.conversion = conversion;
+        Ok(ControllerLink { sim, client })
+    }
+
+    /// The human source.
+    pub fn human_feed(&self) -> Result<HumanFeedSpec, ConfigError> {
+        let h = &self.human;
+        let sensor = SensorParams {
+            rate_hz: self.rates.human_hz,
+            ..SensorParams::default()
+        };
+        // The tracker's noise must not repeat the human's variability.
+        let sensor_seed = h.seed ^ 0x5e;
+        Ok(match h.source {
+            HumanSource::Sim => HumanFeedSpec::Sim {
+                motions: h.motions.clone(),
+                seed: h.seed,
+                sensor,
+                sensor_seed,
+            },
+            HumanSource::Csv => HumanFeedSpec::Recorded {
+                path: h.csv.clone(),
+                frame_rate_hz: h.frame_rate_hz,
+                placement: h.placement,
+                anchor: Vector3::from(h.anchor),
+                sensor,
+                sensor_seed,
+            },
+            HumanSource::Ros => HumanFeedSpec::Ros,
+            HumanSource::Lcm => HumanFeedSpec::Lcm {
+                channel: h.channel.clone(),
+                url: self.lcm_url()?,
+            },
+        })
+    }
+
+    /// The LCM network (`lcm.url`), whether or not telemetry is published on it.
+    pub fn lcm_url(&self) -> Result<LcmUrl, ConfigError> {
+        LcmUrl::parse(&self.lcm.url).map_err(|e| invalid("lcm.url", e.to_string()))
+    }
+
+    /// Where the telemetry goes on LCM; `None` when `lcm.enabled = false`.
+    pub fn lcm_telemetry(&self) -> Result<Option<LcmUrl>, ConfigError> {
+        if self.lcm.enabled {
+            self.lcm_url().map(Some)
+        } else {
+            Ok(None)
+        }
+    }
+
+    /// The ROS node, `None` when `ros.enabled = false`. `ros_args` are the ROS command-line
+    /// arguments (`__name:=`, `__ns:=`, `__master:=`, remappings) and `env` looks up the
+    /// environment (`|k| std::env::var(k).ok()`); `ros.master_uri` and `ros.namespace` apply
+    /// when neither sets them, `ros.node_name` when `__name:=` does not.
+    pub fn ros_settings<S: AsRef<str>>(
+        &self,
+        ros_args: &[S],
+        env: impl Fn(&str) -> Option<String>,
+    ) -> Option<RosSettings> {
+        let r = &self.ros;
+        if !r.enabled {
+            return None;
+        }
+        let node = NodeOptions::from_env_with(&r.node_name, ros_args, |k| {
+            env(k).filter(|v| !v.is_empty()).or_else(|| match k {
+                "ROS_MASTER_URI" => Some(r.master_uri.clone()),
+                "ROS_NAMESPACE" => Some(r.namespace.clone()),
+                _ => None,
+            })
+        });
+        Some(RosSettings {
+            node,
+            wrist_topic: self.human.topic.clone(),
+            wrist_frame: self.human.frame.clone(),
+        })
+    }
+
+    /// The recording: its file and the recorder's options; `None` when
+    /// `record.enabled = false`.
+    pub fn recording(&self) -> Option<(PathBuf, RecorderOptions)> {
+        self.record
+            .enabled
+            .then(|| (self.record.path.clone(), self.record.recorder_options()))
+    }
+
+    /// The model file to load; `None`: train at start-up.
+    pub fn model_file(&self) -> Option<&Path> {
+        (!self.predictor.model.as_os_str().is_empty()).then_some(self.predictor.model.as_path())
+    }
+
+    /// The loop's period, length, status line and real-time priority.
+    pub fn loop_settings(&self) -> LoopSettings {
+        LoopSettings {
+            period: Duration::from_secs_f64(1.0 / self.rates.control_hz),
+            duration: (self.run.duration_s > 0.0)
+                .then(|| Duration::from_secs_f64(self.run.duration_s)),
+            status_line: self.run.status_line,
+            realtime_priority: (self.run.realtime_priority > 0)
+                .then_some(self.run.realtime_priority),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_simulator_or_the_configured_controller() {
+        let q0 = JointVector::from([0.1, 0.2, 0.3, 0.0, 0.0, 0.0]);
+        let mut c = RunConfig::default();
+        c.controller.j23_coupling = 0.0;
+        c.controller.endianness = Endianness::Little;
+        let link = c.controller_link(q0).unwrap();
+        let sim = link.sim.expect("mode sim starts the simulator");
+        assert_eq!(sim.initial_positions, q0);
+        assert_eq!(sim.byte_order, ByteOrder::LittleEndian);
+        assert_eq!(sim.conversion.j23_factor, 0.0);
+        assert_eq!((sim.motion_port, sim.state_port), (0, 0), "ephemeral ports");
+        assert_eq!(link.client.byte_order, ByteOrder::LittleEndian);
+        assert_eq!(link.client.motion.conversion.j23_factor, 0.0);
+        let m: SocketAddr = "127.0.0.1:40000".parse().unwrap();
+        let s: SocketAddr = "127.0.0.1:40002".parse().unwrap();
+        let client = link.client_for(m, s);
+        assert_eq!((client.motion_addr, client.state_addr), (m, s));
+        assert_eq!(client.byte_order, ByteOrder::LittleEndian);
+
+        c.controller.mode = ControllerMode::Fanuc;
+        c.controller.address = "192.168.1.7".into();
+        c.controller.motion_port = 12000;
+        let link = c.controller_link(q0).unwrap();
+        assert!(link.sim.is_none());
+        assert_eq!(
+            link.client.motion_addr,
+            "192.168.1.7:12000".parse().unwrap()
+        );
+        assert_eq!(link.client.state_addr, "192.168.1.7:11002".parse().unwrap());
+        c.controller.address = "robot.lab".into();
+        let e = c.controller_link(q0).unwrap_err().to_string();
+        assert_eq!(e, "controller.address: `robot.lab` is not an IP address");
+    }
+
+    #[test]
+    fn ros_arguments_then_environment_then_the_file() {
+        let mut c = RunConfig::default();
+        c.ros.master_uri = "http://10.0.0.2:11311".into();
+        c.ros.namespace = "/lab".into();
+        c.ros.node_name = "arm".into();
+        let none = |_: &str| None::<String>;
+        let s = c.ros_settings::<&str>(&[], none).unwrap();
+        assert_eq!(s.node.master_uri, "http://10.0.0.2:11311");
+        assert_eq!(s.node.namespace, "/lab");
+        assert_eq!(s.node.name, "arm");
+        assert_eq!(s.wrist_topic, c.human.topic);
+        let env = |k: &str| (k == "ROS_MASTER_URI").then(|| "http://env:11311".to_string());
+        let s = c.ros_settings::<&str>(&[], env).unwrap();
+        assert_eq!(
+            s.node.master_uri, "http://env:11311",
+            "the environment wins"
+        );
+        let s = c
+            .ros_settings(&["__master:=http://arg:11311", "__ns:=/cli"], env)
+            .unwrap();
+        assert_eq!(s.node.master_uri, "http://arg:11311", "the arguments win");
+        assert_eq!(s.node.namespace, "/cli");
+        c.ros.enabled = false;
+        assert!(c.ros_settings::<&str>(&[], none).is_none());
+    }
+
+    #[test]
+    fn loop_recording_and_model() {
+        let mut c = RunConfig::default();
+        let l = c.loop_settings();
+        assert_eq!(l.period, Duration::from_millis(8));
+        assert_eq!(l.duration, None, "0 runs until Ctrl-C");
+        assert_eq!(l.realtime_priority, Some(40));
+        c.run.realtime_priority = 0;
+        c.run.duration_s = 2.5;
+        let l = c.loop_settings();
+        assert_eq!(l.realtime_priority, None);
+        assert_eq!(l.duration, Some(Duration::from_millis(2500)));
+        assert!(c.recording().is_none());
+        c.record.enabled = true;
+        assert_eq!(c.recording().unwrap().0, PathBuf::from("serocs.mcap"));
+        assert!(c.model_file().is_none());
+        c.predictor.model = "m.json".into();
+        assert_eq!(c.model_file(), Some(Path::new("m.json")));
+    }
+}
