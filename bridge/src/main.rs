@@ -1,6 +1,9 @@
 //! `serocs`: the command-line entry point. Each subcommand lives in `cmd/<name>.rs`.
 
+use std::process::ExitCode;
+
 use clap::{Parser, Subcommand};
+use serocs_bridge::config::ConfigError;
 
 mod cmd;
 
@@ -28,7 +31,12 @@ enum Command {
     SimController(cmd::sim_controller::Args),
 }
 
-fn main() -> anyhow::Result<()> {
+/// Exit code of a usage error: clap's own for a bad flag, and ours for a configuration that
+/// does not validate (`--set`, `--config`), so scripts tell "you asked for something invalid"
+/// (2) from "it failed while running" (1).
+const USAGE_ERROR: u8 = 2;
+
+fn main() -> ExitCode {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env()
@@ -36,13 +44,28 @@ fn main() -> anyhow::Result<()> {
         )
         .with_writer(std::io::stderr)
         .init();
+    // Bad numbers are refused here, while parsing (cmd::arg), with exit code 2.
     let cli = Cli::parse();
-    match cli.command {
+    let result = match cli.command {
         Command::Train(args) => cmd::train::run(args),
         Command::PredictEval(args) => cmd::predict_eval::run(args),
         Command::Experiment(args) => cmd::experiment::run(args),
         Command::Run(args) => cmd::run::run(args),
         Command::Replay(args) => cmd::replay::run(args),
         Command::SimController(args) => cmd::sim_controller::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        // A configuration problem is the user's to fix: its message (every key, where it
+        // was set), no backtrace.
+        Err(e) if e.downcast_ref::<ConfigError>().is_some() => {
+            eprintln!("Error: {e:#}");
+            ExitCode::from(USAGE_ERROR)
+        }
+        Err(e) => {
+            // What `fn main() -> anyhow::Result<()>` printed.
+            eprintln!("Error: {e:?}");
+            ExitCode::FAILURE
+        }
     }
 }

@@ -20,6 +20,7 @@ use serocs_control::data::synthetic::{
     MOTION_NAMES, MOTIONS, MotionPath, SubjectParams, paper_split,
 };
 use serocs_control::metrics::MeanVar;
+use serocs_control::params::{CountRange, Range};
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
 use serocs_control::robot::RobotModel;
 use serocs_control::sim::HumanMotion;
@@ -29,25 +30,30 @@ use serocs_control::study::{
 };
 use serocs_control::workcell::Workcell;
 
+use super::arg;
 use super::train::progress_bar;
 
-/// Arguments of `serocs experiment`.
+/// Arguments of `serocs experiment`. Every number is range-checked while parsing (exit 2).
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// Trials per motion and condition (the paper: 20).
-    #[arg(long, default_value_t = 20)]
+    /// Trials per motion and condition (the paper: 20), in [1, 1000].
+    #[arg(long, default_value_t = 20, value_parser = arg::count::<u32>(TRIALS))]
     trials: u32,
-    /// Length of a trial, seconds.
-    #[arg(long, default_value_t = 16.0)]
+    /// Length of a trial, seconds, in (1, 3600].
+    #[arg(long, default_value_t = 16.0, allow_negative_numbers = true,
+          value_parser = arg::real(TRIAL_S))]
     duration: f64,
-    /// Control loop rate, Hz (the paper's system ran at about 20 Hz).
-    #[arg(long, default_value_t = 125.0)]
+    /// Control loop rate, Hz (the paper's system ran at about 20 Hz), in [1, 1000].
+    #[arg(long, default_value_t = 125.0, allow_negative_numbers = true,
+          value_parser = arg::real(serocs_bridge::config::CONTROL_HZ))]
     rate_hz: f64,
-    /// Per-axis tracker noise, metres.
-    #[arg(long, default_value_t = 0.015)]
+    /// Per-axis tracker noise (standard deviation), metres, in [0, 1].
+    #[arg(long, default_value_t = 0.015, allow_negative_numbers = true,
+          value_parser = arg::real(NOISE_M))]
     noise: f64,
-    /// Tracker latency, seconds.
-    #[arg(long, default_value_t = 0.06)]
+    /// Tracker latency, seconds, in [0, 1].
+    #[arg(long, default_value_t = 0.06, allow_negative_numbers = true,
+          value_parser = arg::real(LATENCY_S))]
     latency: f64,
     /// Base seed of the trials (every trial's own seed is derived from it and recorded).
     #[arg(long, default_value_t = 1)]
@@ -71,19 +77,34 @@ pub(crate) struct Args {
     /// robot frame by the documented transform (`control::sim::recorded`).
     #[arg(long)]
     recorded: Option<PathBuf>,
-    /// Frame rate assumed for human_assembly recordings (undocumented upstream), Hz.
-    #[arg(long, default_value_t = serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ)]
+    /// Frame rate assumed for human_assembly recordings (undocumented upstream), Hz, in
+    /// (0, 1000].
+    #[arg(long, default_value_t = serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ,
+          allow_negative_numbers = true, value_parser = arg::real(arg::DATA_RATE_HZ))]
     frame_rate: f64,
     /// Run the parameter sweep instead of the study.
     #[arg(long)]
     sweep: bool,
-    /// Trials per motion in each sweep point.
-    #[arg(long, default_value_t = 3)]
+    /// Trials per motion in each sweep point, in [1, 1000].
+    #[arg(long, default_value_t = 3, value_parser = arg::count::<u32>(TRIALS))]
     sweep_trials: u32,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
 }
+
+/// Allowed trials per motion: 1000 per motion is already 20 000 trials over the five
+/// conditions.
+const TRIALS: CountRange = CountRange::new(1, 1000);
+/// Allowed trial lengths, s: a trial must outlast the tracker's start-up (the cell first needs
+/// N samples), and an hour is far beyond the task's 16 s.
+const TRIAL_S: Range = arg::open_closed(1.0, 3600.0);
+/// Allowed per-axis tracker noise, m (the Kinect model: 0.015): a standard deviation beyond
+/// 1 m is no longer a tracker.
+const NOISE_M: Range = arg::closed(0.0, 1.0);
+/// Allowed tracker latency, s (the Kinect model: 0.06): beyond 1 s the 0.15 s prediction
+/// horizon only predicts the past.
+const LATENCY_S: Range = arg::closed(0.0, 1.0);
 
 /// The URDF shipped with the workspace.
 pub(crate) fn default_urdf() -> PathBuf {

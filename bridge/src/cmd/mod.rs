@@ -1,5 +1,6 @@
 //! One module per `serocs` subcommand.
 
+pub(crate) mod arg;
 pub(crate) mod experiment;
 pub(crate) mod predict_eval;
 pub(crate) mod replay;

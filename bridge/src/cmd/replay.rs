@@ -29,8 +29,9 @@ use serocs_bridge::shutdown::Shutdown;
 pub(crate) struct Args {
     /// The recording (written by `serocs run --record`).
     file: PathBuf,
-    /// Playback speed factor (1 = as recorded, 2 = twice as fast).
-    #[arg(long, default_value_t = 1.0)]
+    /// Playback speed factor, > 0 (1 = as recorded, 2 = twice as fast, inf = no waiting).
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true,
+          value_parser = super::arg::positive_or_inf)]
     speed: f64,
     /// Only these topics (repeatable); all when absent.
     #[arg(long = "topic")]

@@ -55,7 +55,8 @@ pub(crate) struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Run for this many seconds (overrides `run.duration_s`; 0 = until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = super::arg::real(serocs_bridge::config::DURATION_S))]
     duration: Option<f64>,
     /// Controller address: a real FANUC controller instead of the simulator.
     #[arg(long)]

@@ -10,6 +10,8 @@ use serocs_bridge::fanuc::codec::ByteOrder;
 use serocs_bridge::fanuc::joints::JointConversion;
 use serocs_bridge::fanuc::sim::{SimConfig, SimController};
 
+use super::arg;
+
 /// Arguments.
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
@@ -22,17 +24,20 @@ pub(crate) struct Args {
     /// State port (`ros_state`).
     #[arg(long, default_value_t = 11002)]
     state_port: u16,
-    /// Speed override in percent (the real KAREL driver runs at a fixed 20).
-    #[arg(long, default_value_t = 100.0)]
+    /// Speed override in percent, in [1, 100] (the real KAREL driver runs at a fixed 20).
+    #[arg(long, default_value_t = 100.0, allow_negative_numbers = true,
+          value_parser = arg::real(arg::closed(1.0, 100.0)))]
     speed_override: f64,
-    /// J2/J3 coupling factor (1 for the LR Mate 200iD/7L).
-    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
+    /// J2/J3 coupling factor (1 for the LR Mate 200iD/7L), in [-10, 10].
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true,
+          value_parser = arg::real(serocs_bridge::config::J23_COUPLING))]
     j23_factor: f64,
     /// Speak little-endian instead of FANUC's big-endian.
     #[arg(long)]
     little_endian: bool,
-    /// Stop after this many seconds (runs until Ctrl-C when absent).
-    #[arg(long)]
+    /// Stop after this many seconds, in [0, 31536000] (runs until Ctrl-C when absent).
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = arg::real(serocs_bridge::config::DURATION_S))]
     duration: Option<f64>,
 }
 
@@ -47,7 +52,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         } else {
             ByteOrder::BigEndian
         },
-        speed_override: (args.speed_override / 100.0).clamp(0.01, 1.0),
+        speed_override: args.speed_override / 100.0,
         conversion: JointConversion {
             j23_factor: args.j23_factor,
         },
@@ -65,7 +70,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     signal_hook::flag::register(signal_hook::consts::SIGTERM, Arc::clone(&stop))?;
     let end = args
         .duration
-        .map(|s| Instant::now() + Duration::from_secs_f64(s.max(0.0)));
+        .map(|s| Instant::now() + Duration::from_secs_f64(s));
     let mut last_log = Instant::now();
     while !stop.load(Ordering::Relaxed) && end.is_none_or(|e| Instant::now() < e) {
         std::thread::sleep(Duration::from_millis(50));

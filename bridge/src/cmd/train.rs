@@ -5,9 +5,11 @@ use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use serocs_control::data::{self, Trajectory, human_assembly, synthetic};
 use serocs_control::predict::{
-    NormalisationMode, PredictConfig, TrainPart, TrainProgress, TrainedModels,
+    NormalisationMode, PredictConfig, RlsConfig, SgdConfig, TrainPart, TrainProgress, TrainedModels,
 };
 use std::path::{Path, PathBuf};
+
+use super::arg;
 
 /// Arguments.
 #[derive(Debug, clap::Args)]
@@ -29,26 +31,30 @@ pub(crate) struct Args {
 /// Options shared by `train` and `predict-eval`.
 #[derive(Debug, Clone, clap::Args)]
 pub(crate) struct CommonArgs {
-    /// Frame rate assumed for human_assembly (undocumented upstream), Hz.
-    #[arg(long, default_value_t = human_assembly::DEFAULT_FRAME_RATE_HZ)]
+    /// Frame rate assumed for human_assembly (undocumented upstream), Hz, in (0, 1000].
+    #[arg(long, default_value_t = human_assembly::DEFAULT_FRAME_RATE_HZ,
+          allow_negative_numbers = true, value_parser = arg::real(arg::DATA_RATE_HZ))]
     pub(crate) frame_rate: f64,
-    /// Sample rate of the synthetic set, Hz (the paper's Kinect runs at 20 Hz).
-    #[arg(long, default_value_t = 20.0)]
+    /// Sample rate of the synthetic set, Hz (the paper's Kinect runs at 20 Hz), in (0, 1000].
+    #[arg(long, default_value_t = 20.0, allow_negative_numbers = true,
+          value_parser = arg::real(arg::DATA_RATE_HZ))]
     pub(crate) synthetic_rate: f64,
-    /// Override the SGD epochs of both models (paper: 100).
-    #[arg(long)]
+    /// Override the SGD epochs of both models (paper: 100), ≥ 1.
+    #[arg(long, value_parser = arg::count::<usize>(SgdConfig::EPOCHS))]
     pub(crate) epochs: Option<usize>,
-    /// Override the SGD learning rate of both models (paper: 0.001).
-    #[arg(long)]
+    /// Override the SGD learning rate of both models (paper: 0.001), > 0.
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = arg::real(SgdConfig::LEARNING_RATE))]
     pub(crate) learning_rate: Option<f64>,
     /// Input normalisation: `none` (paper) or `standardise`.
     #[arg(long, default_value = "none", value_parser = parse_norm)]
     pub(crate) normalisation: NormalisationMode,
-    /// Override λ1 of both RLS-PAA filters (paper: 0.998).
-    #[arg(long)]
+    /// Override λ1 of both RLS-PAA filters (paper: 0.998), in (0, 1].
+    #[arg(long, allow_negative_numbers = true, value_parser = arg::real(RlsConfig::LAMBDA1))]
     pub(crate) lambda1: Option<f64>,
-    /// Override F0 = c·I of both RLS-PAA filters (paper: 1000).
-    #[arg(long)]
+    /// Override F0 = c·I of both RLS-PAA filters (paper: 1000), > 0.
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = arg::real(RlsConfig::INITIAL_GAIN))]
     pub(crate) initial_gain: Option<f64>,
     /// Hide progress bars.
     #[arg(long)]
