@@ -510,11 +510,21 @@ fn bad_cell_parameters_name_the_key() {
         ..CellConfig::default()
     };
     let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap_err();
-    assert!(err.to_string().starts_with("cell.period:"), "{err}");
-    let cfg = CellConfig {
+    assert_eq!(err.to_string(), "cell.config: period: must be > 0, got -1");
+    let mut cfg = CellConfig {
         human_lost_after: 0.1,
         ..CellConfig::default()
     };
-    let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap_err();
-    assert!(err.to_string().contains("human_lost_after"), "{err}");
+    cfg.ssa.d_min = 0.0;
+    cfg.cfs.horizon = 64;
+    // Every problem at once, each under its key, as `CellConfig::validate` finds them.
+    let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg.clone()).unwrap_err();
+    assert_eq!(
+        err.to_string(),
+        format!("cell.config: {}", cfg.validate().unwrap_err())
+    );
+    assert_eq!(
+        cfg.validate().unwrap_err().keys(),
+        ["ssa.d_min", "cfs.horizon", "human_lost_after"]
+    );
 }

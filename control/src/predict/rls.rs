@@ -63,8 +63,8 @@ impl WindupGuard {
     /// Checks the fields (keys `max_trace_factor`, `min_excitation`).
     pub fn validate(&self) -> Result<(), ParamErrors> {
         let mut e = ParamErrors::new();
-        // +∞ is the documented "no bound", so this one is not a finite range.
-        if !(self.max_trace_factor > 0.0) {
+        // +∞ is the documented "no bound", so this one is not a finite range (and NaN fails).
+        if self.max_trace_factor.is_nan() || self.max_trace_factor <= 0.0 {
             e.push(
                 "max_trace_factor",
                 format!("must be > 0 (inf: no bound), got {}", self.max_trace_factor),
