@@ -47,7 +47,8 @@ pub use validate::Issue;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ControllerMode {
-    /// The built-in simulated controller (serves simple_message on `address`).
+    /// The built-in simulated controller (serves simple_message on loopback, on ports the
+    /// kernel picks).
     Sim,
     /// A real FANUC controller running the ROS-Industrial KAREL servers.
     Fanuc,

@@ -36,7 +36,10 @@ fn refused(args: &[&str], expect: &[&str]) -> String {
         );
     }
     assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(!stderr.contains("backtrace"), "a usage error, not a crash:\n{stderr}");
+    assert!(
+        !stderr.contains("backtrace"),
+        "a usage error, not a crash:\n{stderr}"
+    );
     assert!(
         out.stdout.is_empty(),
         "serocs {args:?} printed: {}",
@@ -69,7 +72,10 @@ fn experiment_numbers() {
         &["experiment", "--rate-hz", "0"],
         &["--rate-hz", "must be in [1, 1000], got 0"],
     );
-    refused(&["experiment", "--rate-hz", "NaN"], &["--rate-hz", "got NaN"]);
+    refused(
+        &["experiment", "--rate-hz", "NaN"],
+        &["--rate-hz", "got NaN"],
+    );
     refused(
         &["experiment", "--trials", "0"],
         &["--trials", "must be in [1, 1000], got 0"],
@@ -111,7 +117,10 @@ fn sim_controller_replay_train_and_predict_eval_numbers() {
         &["replay", "missing.mcap", "--speed", "0"],
         &["--speed", "must be > 0 (inf: no waiting), got 0"],
     );
-    refused(&["train", "--epochs", "0"], &["--epochs", "must be ≥ 1, got 0"]);
+    refused(
+        &["train", "--epochs", "0"],
+        &["--epochs", "must be ≥ 1, got 0"],
+    );
     refused(
         &["train", "--learning-rate", "-1"],
         &["--learning-rate", "must be > 0, got -1"],

@@ -165,7 +165,11 @@ fn every_documented_key_changes_what_serocs_run_is_started_with() {
     let doc: toml::Table = toml::from_str(DOC).unwrap();
     let mut keys = Vec::new();
     leaf_keys("", &doc, &mut keys);
-    assert!(keys.len() > 60, "parsed {} keys from docs/serocs.toml", keys.len());
+    assert!(
+        keys.len() > 60,
+        "parsed {} keys from docs/serocs.toml",
+        keys.len()
+    );
     let mut unread = Vec::new();
     for key in &keys {
         let Some((context, value)) = alternative(key, &dirs) else {
@@ -175,7 +179,10 @@ fn every_documented_key_changes_what_serocs_run_is_started_with() {
         let mut flags = context.clone();
         flags.push(format!("{key}={value}"));
         let changed = config(&flags);
-        assert_ne!(base, changed, "{key}={value} did not change the configuration");
+        assert_ne!(
+            base, changed,
+            "{key}={value} did not change the configuration"
+        );
         let (before, after) = (effective(&base), effective(&changed));
         let parts: Vec<_> = before
             .iter()

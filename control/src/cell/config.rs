@@ -65,8 +65,10 @@ pub struct CellConfig {
     pub uncertainty_sigmas: f64,
     /// Largest distance between setpoint and measured joints, rad, > 0 (default 0.15).
     pub max_setpoint_lead: f64,
-    /// Solve CFS replans inside [`Cell::step`] (default true: the study's and the paper's
-    /// setting). When false the cell hands out [`PlanRequest`]s and takes [`PlanReply`]s
+    /// Solve CFS replans inside [`Cell::step`](super::Cell::step) (default true: the study's
+    /// and the paper's setting). When false the cell hands out
+    /// [`PlanRequest`](crate::replan::PlanRequest)s and takes
+    /// [`PlanReply`](crate::replan::PlanReply)s
     /// (module [`crate::replan`]), so a driver can plan off the real-time thread.
     pub plan_in_tick: bool,
 }
