@@ -66,20 +66,16 @@ use scoring::PredictionScorer;
 
 /// Checks a cell configuration without building a cell (the same checks as [`Cell::new`]).
 pub fn validate_config(cfg: &CellConfig) -> Result<(), CellError> {
-    validate(cfg)
+    Ok(validate(cfg)?)
 }
 
 /// Why a cell could not be built.
 #[derive(Debug, thiserror::Error)]
 pub enum CellError {
-    /// A cell parameter is out of range.
-    #[error("cell.{key}: {why}")]
-    Param {
-        /// The parameter.
-        key: &'static str,
-        /// What is wrong with it.
-        why: String,
-    },
+    /// Parameters are out of range: every problem, each with its key path
+    /// (`ssa.d_min: must be > 0, got 0; cfs.horizon: …`).
+    #[error("{0}")]
+    Params(#[from] crate::params::ParamErrors),
     /// The predictor could not be built.
     #[error("predictor: {0}")]
     Predict(#[from] PredictError),

@@ -16,33 +16,39 @@ use std::time::Instant;
 use serocs_bridge::assets::{self, ModelSource, RobotAsset};
 use serocs_control::cell::CellConfig;
 use serocs_control::data::synthetic::MOTIONS;
+use serocs_control::params::{CountRange, Range};
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels};
 use serocs_control::robot::RobotModel;
 use serocs_control::sim::recorded::RecordedHuman;
 use serocs_control::study::{StudyConfig, reference_run};
 use serocs_control::workcell::Workcell;
 
+use super::arg;
 use super::train::progress_bar;
 use report::{print_table, write_report};
 use study::{Summary, bar, run_all, summarise};
 
-/// Arguments of `serocs experiment`.
+/// Arguments of `serocs experiment`. Every number is range-checked while parsing (exit 2).
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// Trials per motion and condition (the paper: 20).
-    #[arg(long, default_value_t = 20)]
+    /// Trials per motion and condition (the paper: 20), in [1, 1000].
+    #[arg(long, default_value_t = 20, value_parser = arg::count::<u32>(TRIALS))]
     trials: u32,
-    /// Length of a trial, seconds.
-    #[arg(long, default_value_t = 16.0)]
+    /// Length of a trial, seconds, in (1, 3600].
+    #[arg(long, default_value_t = 16.0, allow_negative_numbers = true,
+          value_parser = arg::real(TRIAL_S))]
     duration: f64,
-    /// Control loop rate, Hz (the paper's system ran at about 20 Hz).
-    #[arg(long, default_value_t = 125.0)]
+    /// Control loop rate, Hz (the paper's system ran at about 20 Hz), in [1, 1000].
+    #[arg(long, default_value_t = 125.0, allow_negative_numbers = true,
+          value_parser = arg::real(serocs_bridge::config::CONTROL_HZ))]
     rate_hz: f64,
-    /// Per-axis tracker noise, metres.
-    #[arg(long, default_value_t = 0.015)]
+    /// Per-axis tracker noise (standard deviation), metres, in [0, 1].
+    #[arg(long, default_value_t = 0.015, allow_negative_numbers = true,
+          value_parser = arg::real(NOISE_M))]
     noise: f64,
-    /// Tracker latency, seconds.
-    #[arg(long, default_value_t = 0.06)]
+    /// Tracker latency, seconds, in [0, 1].
+    #[arg(long, default_value_t = 0.06, allow_negative_numbers = true,
+          value_parser = arg::real(LATENCY_S))]
     latency: f64,
     /// Base seed of the trials (every trial's own seed is derived from it and recorded).
     #[arg(long, default_value_t = 1)]
@@ -66,14 +72,16 @@ pub(crate) struct Args {
     /// robot frame by the documented transform (`control::sim::recorded`).
     #[arg(long)]
     recorded: Option<PathBuf>,
-    /// Frame rate assumed for human_assembly recordings (undocumented upstream), Hz.
-    #[arg(long, default_value_t = serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ)]
+    /// Frame rate assumed for human_assembly recordings (undocumented upstream), Hz, in
+    /// (0, 1000].
+    #[arg(long, default_value_t = serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ,
+          allow_negative_numbers = true, value_parser = arg::real(arg::DATA_RATE_HZ))]
     frame_rate: f64,
     /// Run the parameter sweep instead of the study.
     #[arg(long)]
     sweep: bool,
-    /// Trials per motion in each sweep point.
-    #[arg(long, default_value_t = 3)]
+    /// Trials per motion in each sweep point, in [1, 1000].
+    #[arg(long, default_value_t = 3, value_parser = arg::count::<u32>(TRIALS))]
     sweep_trials: u32,
     /// Also run every condition "as `serocs run`" — the FANUC client's link (state latency,
     /// acknowledgement pacing, one-slot mailbox) and replans on a planner thread taking
@@ -82,13 +90,30 @@ pub(crate) struct Args {
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     as_run: bool,
     /// Modelled solve time of a CFS replan on the planner thread, s (docs/performance.md:
-    /// 10.4 ms median at H = 30 under load).
-    #[arg(long, default_value_t = 0.0104)]
+    /// 10.4 ms median at H = 30 under load), in [0, 1].
+    #[arg(long, default_value_t = 0.0104, allow_negative_numbers = true,
+          value_parser = arg::real(SOLVE_TIME_S))]
     solve_time: f64,
     /// No progress bars.
     #[arg(long)]
     quiet: bool,
 }
+
+/// Allowed trials per motion: 1000 per motion is already 20 000 trials over the five
+/// conditions.
+const TRIALS: CountRange = CountRange::new(1, 1000);
+/// Allowed trial lengths, s: a trial must outlast the tracker's start-up (the cell first needs
+/// N samples), and an hour is far beyond the task's 16 s.
+const TRIAL_S: Range = arg::open_closed(1.0, 3600.0);
+/// Allowed per-axis tracker noise, m (the Kinect model: 0.015): a standard deviation beyond
+/// 1 m is no longer a tracker.
+const NOISE_M: Range = arg::closed(0.0, 1.0);
+/// Allowed tracker latency, s (the Kinect model: 0.06): beyond 1 s the 0.15 s prediction
+/// horizon only predicts the past.
+const LATENCY_S: Range = arg::closed(0.0, 1.0);
+/// Allowed modelled replan solve times, s: beyond 1 s a plan would be older than most of the
+/// human's motions.
+const SOLVE_TIME_S: Range = arg::closed(0.0, 1.0);
 
 /// Models from a file (`--model`); else the shipped pre-trained model when a training with
 /// `cfg` would give exactly it (its training settings are the shipped model's: the study's
@@ -157,22 +182,6 @@ fn cell_preset(name: &str) -> anyhow::Result<CellConfig> {
 
 /// Runs the command.
 pub(crate) fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
-    anyhow::ensure!(
-        args.solve_time.is_finite() && (0.0..=1.0).contains(&args.solve_time),
-        "--solve-time must be in [0, 1] s, got {}",
-        args.solve_time
-    );
-    anyhow::ensure!(
-        args.rate_hz > 0.0,
-        "--rate-hz must be > 0, got {}",
-        args.rate_hz
-    );
-    anyhow::ensure!(
-        args.duration > 1.0,
-        "--duration must be > 1 s, got {}",
-        args.duration
-    );
     let model = RobotAsset::load(args.urdf.as_deref().unwrap_or(Path::new("")), "--urdf")?.model;
     let workcell = Workcell::experiment(&model)?;
     let cell = cell_preset(&args.preset)?;

@@ -159,6 +159,20 @@ fn as_run_section(md: &mut String, ideal: &[Summary], run: &AsRun) {
             ]
         })
         .collect();
+    let outside = |f: &dyn Fn(&Summary) -> &MeanVar| {
+        ideal
+            .iter()
+            .zip(&run.summaries)
+            .filter(|(i, r)| (f(r).mean - f(i).mean).abs() > two_se(f(i), f(r)))
+            .count()
+    };
+    let (s_out, e_out) = (outside(&|x| &x.safety), outside(&|x| &x.efficiency));
+    let _ = writeln!(
+        md,
+        "Safety differs by more than the noise in {s_out} of {n} conditions, efficiency in \
+         {e_out} of {n}.\n",
+        n = ideal.len()
+    );
     md.push_str(&markdown::table(
         &[
             "condition",

@@ -26,7 +26,7 @@ mod setup;
 
 use std::path::PathBuf;
 use std::sync::mpsc::TryRecvError;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use anyhow::Context as _;
 use serocs_bridge::assets::RobotAsset;
@@ -39,7 +39,7 @@ use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
 use serocs_bridge::rt::{Ticker, Trigger};
 use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
-use serocs_control::cell::{CellConfig, HumanObservation};
+use serocs_control::cell::HumanObservation;
 use serocs_control::cfs::CfsPlanner;
 use serocs_control::predict::PredictorKind;
 use serocs_control::session::{MotionCommand, Session, SessionInput, TickTrigger};
@@ -62,7 +62,8 @@ pub(crate) struct Args {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Run for this many seconds (overrides `run.duration_s`; 0 = until Ctrl-C).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true,
+          value_parser = super::arg::real(serocs_bridge::config::DURATION_S))]
     duration: Option<f64>,
     /// Controller address: a real FANUC controller instead of the simulator.
     #[arg(long)]
@@ -109,34 +110,6 @@ fn predictor_kind(cfg: &RunConfig, flag: Option<&str>) -> anyhow::Result<Predict
     }
 }
 
-fn cell_config(cfg: &RunConfig, kind: PredictorKind) -> CellConfig {
-    let mut c = CellConfig {
-        period: 1.0 / cfg.rates.control_hz,
-        predictor: kind,
-        ..CellConfig::default()
-    };
-    c.predict.past = cfg.predictor.past;
-    c.predict.future = cfg.predictor.future;
-    c.predict.sample_period = 1.0 / cfg.rates.human_hz;
-    c.predict.nn_rls.lambda1 = cfg.predictor.lambda1;
-    c.predict.nn_rls.lambda2 = cfg.predictor.lambda2;
-    c.predict.linear_rls.lambda1 = cfg.predictor.lambda1;
-    c.predict.linear_rls.lambda2 = cfg.predictor.lambda2;
-    c.ssa = cfg.ssa.params();
-    c.cfs.horizon = cfg.cfs.horizon;
-    c.cfs.dt = cfg.cfs.dt;
-    c.cfs.max_iterations = cfg.cfs.max_iterations;
-    c.cfs.tolerance = cfg.cfs.tolerance;
-    c.replan_distance = cfg.cfs.replan_distance;
-    c.replan_interval = cfg.cfs.replan_interval;
-    // Replans run on the planner thread unless asked: a solve is several periods at 250 Hz.
-    c.plan_in_tick = cfg.cfs.in_tick;
-    c.human_stale_after = cfg.faults.human_stale_after_s;
-    c.human_lost_after = cfg.faults.human_lost_after_s;
-    c.state_stale_after = cfg.faults.state_stale_after_s;
-    c
-}
-
 /// Wall-clock measurements of the loop, for `--bench` and the summary.
 #[derive(Debug, Default)]
 struct LoopStats {
@@ -175,10 +148,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         .context("installing SIGINT/SIGTERM handlers")?;
 
     // The robot, the workcell and the models.
-    let robot = RobotAsset::load(&cfg.robot.urdf, "robot.urdf")?;
+    let robot = RobotAsset::load(cfg.robot_urdf(), "robot.urdf")?;
     let model = robot.model.clone();
     let workcell = Workcell::experiment(&model)?;
-    let cell_cfg = cell_config(&cfg, kind);
+    let cell_cfg = cfg.cell_config(kind);
     // The session checks its configuration now. The models are at hand (shipped or from a
     // file) unless a training was asked; it and the efficiency reference follow in the
     // background.
@@ -192,9 +165,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
 
     let (sim, client) = setup::controller(&cfg, &workcell)?;
     let joint_names: Vec<String> = model.joint_names().to_vec();
-    let lcm_url = serocs_bridge::lcm::LcmUrl::parse(&cfg.lcm.url)
-        .map_err(|e| anyhow::anyhow!("lcm.url: {e}"))?;
-    let lcm = setup::lcm(&cfg, &lcm_url, &joint_names);
+    let lcm = setup::lcm(&cfg, &joint_names)?;
     let ros = setup::ros(&cfg, &model, &robot.urdf);
     let recorder = if cfg.record.enabled {
         Some(
@@ -216,12 +187,13 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         cell_cfg.cfs.clone(),
     )?)
     .context("starting the planner thread")?;
-    let mut human_feed = setup::human_feed(&cfg, &lcm_url, ros.as_ref())?;
+    let mut human_feed = setup::human_feed(&cfg, ros.as_ref())?;
 
-    let period = Duration::from_secs_f64(1.0 / cfg.rates.control_hz);
-    let realtime = match cfg.run.realtime_priority {
-        0 => "time-shared".to_string(),
-        p => match serocs_bridge::rt::realtime::promote_current_thread(p) {
+    let loop_settings = cfg.loop_settings();
+    let period = loop_settings.period;
+    let realtime = match loop_settings.realtime_priority {
+        None => "time-shared".to_string(),
+        Some(p) => match serocs_bridge::rt::realtime::promote_current_thread(p) {
             Ok(()) => format!("SCHED_FIFO {p}"),
             Err(e) => {
                 tracing::warn!("run.realtime_priority: control thread stays time-shared: {e}");
@@ -232,7 +204,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     eprintln!(
         "serocs run: predictor {}, control {:.0} Hz ({realtime}), controller {}, LCM {}, ROS {}, record {}",
         kind.name(),
-        cfg.rates.control_hz,
+        1.0 / period.as_secs_f64(),
         if sim.is_some() {
             "simulated (loopback)".to_string()
         } else {
@@ -254,7 +226,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let cpu_before = cpu::threads();
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
-    let duration = cfg.run.duration_s;
+    let duration = loop_settings.duration.map_or(0.0, |d| d.as_secs_f64());
     let mut stats = LoopStats::default();
     // A new controller state starts a tick at once (between deadlines), so its command does
     // not wait up to a period for the next deadline: the client's state thread unparks us.
@@ -400,7 +372,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
                 rec.offer(frame);
             }
         }
-        if cfg.run.status_line && !args.quiet && t - last_status >= 1.0 {
+        if loop_settings.status_line && !args.quiet && t - last_status >= 1.0 {
             last_status = t;
             report::status_line(t, tel);
         }
@@ -448,24 +420,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn run_defaults_mean_what_the_cell_defaults_mean() {
-        // A key that maps onto a cell field of another meaning shows up as a changed default.
-        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
-        let cell = CellConfig::default();
-        assert_eq!(c.replan_distance, cell.replan_distance);
-        assert_eq!(c.replan_interval, cell.replan_interval);
-        assert_eq!(c.human_stale_after, cell.human_stale_after);
-        assert_eq!(c.human_lost_after, cell.human_lost_after);
-        assert_eq!(c.state_stale_after, cell.state_stale_after);
-        assert_eq!(c.cfs.horizon, RunConfig::default().cfs.horizon);
-        assert!(!c.plan_in_tick, "serocs run plans on its planner thread");
-    }
-
-    #[test]
     fn the_default_configuration_starts_on_the_shipped_model() {
         // Without this, `serocs run` with no configuration would refuse to start (or, before
         // the model was shipped, train for 13–19 s).
-        let c = cell_config(&RunConfig::default(), PredictorKind::SemiAdaptive);
+        let c = RunConfig::default().cell_config(PredictorKind::SemiAdaptive);
         let shipped = serocs_bridge::assets::shipped_models().unwrap();
         assert_eq!(
             serocs_bridge::assets::training_differences(&shipped.config, &c.predict),
