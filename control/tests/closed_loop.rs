@@ -510,7 +510,7 @@ fn bad_cell_parameters_name_the_key() {
         ..CellConfig::default()
     };
     let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap_err();
-    assert_eq!(err.to_string(), "cell.config: period: must be > 0, got -1");
+    assert_eq!(err.to_string(), "period: must be > 0, got -1");
     let mut cfg = CellConfig {
         human_lost_after: 0.1,
         ..CellConfig::default()
@@ -519,10 +519,7 @@ fn bad_cell_parameters_name_the_key() {
     cfg.cfs.horizon = 64;
     // Every problem at once, each under its key, as `CellConfig::validate` finds them.
     let err = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg.clone()).unwrap_err();
-    assert_eq!(
-        err.to_string(),
-        format!("cell.config: {}", cfg.validate().unwrap_err())
-    );
+    assert_eq!(err.to_string(), cfg.validate().unwrap_err().to_string());
     assert_eq!(
         cfg.validate().unwrap_err().keys(),
         ["ssa.d_min", "cfs.horizon", "human_lost_after"]
