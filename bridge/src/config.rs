@@ -112,6 +112,16 @@ pub struct RobotConfig {
     pub urdf: PathBuf,
 }
 
+/// `[task]`: what the robot does.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TaskConfig {
+    /// A task file (docs/tasks/fetch.toml shows the format: ordered joint or Cartesian goals
+    /// with dwell times, repeating or not). Default empty: the paper's fetching task, compiled
+    /// into the binary.
+    pub file: PathBuf,
+}
+
 /// Where the human's wrist observations come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -470,6 +480,8 @@ pub struct RunConfig {
     pub controller: ControllerConfig,
     /// `[robot]`.
     pub robot: RobotConfig,
+    /// `[task]`.
+    pub task: TaskConfig,
     /// `[human]`.
     pub human: HumanConfig,
     /// `[predictor]`.
@@ -836,9 +848,10 @@ fn moved(key: &str) -> Option<&'static str> {
 }
 
 /// The section names, in file order.
-pub const SECTIONS: [&str; 13] = [
+pub const SECTIONS: [&str; 14] = [
     "controller",
     "robot",
+    "task",
     "human",
     "predictor",
     "ssa",

@@ -25,6 +25,7 @@ fn effective(c: &RunConfig) -> Vec<(&'static str, String)> {
         ("cell", format!("{:?}", c.cell_config(c.predictor.kind))),
         ("models", format!("{:?}", c.model_source())),
         ("robot", format!("{:?}", c.robot_urdf())),
+        ("task", format!("{:?}", c.task_file())),
         ("controller", format!("{link:?} {sim_client:?}")),
         ("human feed", format!("{:?}", c.human_feed().unwrap())),
         ("lcm", format!("{:?}", c.lcm_telemetry().unwrap())),
@@ -69,6 +70,7 @@ fn alternative(key: &str, dirs: &Dirs) -> Option<(Vec<String>, String)> {
         "controller.mode" => plain("fanuc"),
         "robot.urdf" => plain(&format!("\"{}\"", dirs.urdf)),
         "predictor.train_at_start" => plain("true"),
+        "task.file" => plain(&format!("\"{}\"", dirs.task)),
         "controller.address" => with(&["controller.mode=fanuc"], "10.0.0.5"),
         "controller.motion_port" => with(&["controller.mode=fanuc"], "12000"),
         "controller.state_port" => with(&["controller.mode=fanuc"], "12002"),
@@ -145,6 +147,7 @@ struct Dirs {
     b: String,
     model: String,
     urdf: String,
+    task: String,
 }
 
 fn config(flags: &[String]) -> RunConfig {
@@ -162,7 +165,10 @@ fn every_documented_key_changes_what_serocs_run_is_started_with() {
     std::fs::write(&model, "{}").unwrap();
     let urdf = tmp.path().join("lab.urdf");
     std::fs::write(&urdf, serocs_control::robot::LRMATE200ID7L_URDF).unwrap();
+    let task = tmp.path().join("lab-task.toml");
+    std::fs::write(&task, serocs_control::task::FETCH_TOML).unwrap();
     let dirs = Dirs {
+        task: task.display().to_string(),
         urdf: urdf.display().to_string(),
         a: a.display().to_string(),
         b: b.display().to_string(),

@@ -130,3 +130,49 @@ fn start_up_errors_name_the_key_and_the_file() {
         "{stderr}"
     );
 }
+
+/// A lab's own task file drives the session (`task.file`), and a goal out of the arm's reach
+/// stops start-up with the key, the file and the goal named.
+#[test]
+fn a_lab_task_file_is_run_and_an_unreachable_goal_is_named() {
+    let o = Outside::new();
+    std::fs::write(
+        o.cwd.path().join("pick.toml"),
+        "name = \"pick\"\nrepeat = false\n\n[[goal]]\nname = \"home\"\njoints = [0.0, 0.0, 0.0, 0.0, -1.2, 0.0]\ndwell_s = 0.1\n\n[[goal]]\nname = \"above_bin\"\nposition = [0.45, 0.10, 0.30]\norientation = \"down\"\ndwell_s = 0.1\n",
+    )
+    .unwrap();
+    let out = o.run(&[
+        "run",
+        "--duration",
+        "2",
+        "--quiet",
+        "--set",
+        "task.file=pick.toml",
+        "--set",
+        "ros.enabled=false",
+        "--set",
+        "lcm.enabled=false",
+    ]);
+    let (stdout, stderr) = text(&out);
+    assert!(
+        out.status.success(),
+        "exit {:?}\nstdout:\n{stdout}\nstderr:\n{stderr}",
+        out.status
+    );
+    assert!(stdout.contains("session: "), "no summary:\n{stdout}");
+
+    std::fs::write(
+        o.cwd.path().join("far.toml"),
+        "name = \"far\"\n\n[[goal]]\nname = \"out_of_reach\"\nposition = [3.0, 0.0, 0.5]\norientation = \"free\"\ndwell_s = 0.1\n",
+    )
+    .unwrap();
+    let out = o.run(&["run", "--duration", "1", "--set", "task.file=far.toml"]);
+    let (_, stderr) = text(&out);
+    assert!(!out.status.success(), "started with an unreachable goal");
+    assert!(
+        stderr.contains("task.file")
+            && stderr.contains("far.toml")
+            && stderr.contains("out_of_reach"),
+        "{stderr}"
+    );
+}

@@ -257,6 +257,12 @@ impl RunConfig {
         ModelSource::of(&self.predictor.model, self.predictor.train_at_start)
     }
 
+    /// The task the robot performs (`task.file`): a lab's task file, or `None` for the
+    /// paper's fetching task compiled into the binary.
+    pub fn task_file(&self) -> Option<&Path> {
+        (!self.task.file.as_os_str().is_empty()).then_some(self.task.file.as_path())
+    }
+
     /// The URDF of the robot (`robot.urdf`); empty: the LR Mate 200iD/7L in the binary.
     pub fn robot_urdf(&self) -> &Path {
         &self.robot.urdf
@@ -362,5 +368,8 @@ mod tests {
         c.predictor.model = "m.json".into();
         assert_eq!(c.model_source(), ModelSource::File(Path::new("m.json")));
         assert_eq!(c.robot_urdf(), Path::new(""));
+        assert_eq!(c.task_file(), None);
+        c.task.file = "lab.toml".into();
+        assert_eq!(c.task_file(), Some(Path::new("lab.toml")));
     }
 }

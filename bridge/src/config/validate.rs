@@ -99,6 +99,12 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
 
     // Empty is the embedded URDF; a named file must exist (its contents are checked when the
     // model is built, by `assets::RobotAsset::load`, naming this key too).
+    if !c.task.file.as_os_str().is_empty() && !c.task.file.is_file() {
+        k.fail(
+            "task.file",
+            format!("no task file at `{}`", c.task.file.display()),
+        );
+    }
     if !c.robot.urdf.as_os_str().is_empty() && !c.robot.urdf.is_file() {
         k.fail(
             "robot.urdf",

@@ -36,9 +36,6 @@ pub struct CellConfig {
     pub tracking_gain: f64,
     /// A waypoint is reached when every joint is within this of it, rad, > 0 (default 0.02).
     pub goal_tolerance: f64,
-    /// Time spent at a reached waypoint (grasp or release) before the next one, s, ≥ 0
-    /// (default 0.3).
-    pub dwell: f64,
     /// Tracking older than this is stale: the human is held with a growing margin, s, > 0
     /// (default 0.25).
     pub human_stale_after: f64,
@@ -83,7 +80,6 @@ impl Default for CellConfig {
             replan_interval: 0.5,
             tracking_gain: 4.0,
             goal_tolerance: 0.02,
-            dwell: 0.3,
             human_stale_after: 0.25,
             human_lost_after: 1.0,
             human_speed_bound: 1.6,
@@ -113,7 +109,6 @@ impl CellConfig {
             ("replan_interval", self.replan_interval, Range::POSITIVE),
             ("tracking_gain", self.tracking_gain, Range::NON_NEGATIVE),
             ("goal_tolerance", self.goal_tolerance, Range::POSITIVE),
-            ("dwell", self.dwell, Range::NON_NEGATIVE),
             ("human_stale_after", self.human_stale_after, Range::POSITIVE),
             ("human_lost_after", self.human_lost_after, Range::POSITIVE),
             (

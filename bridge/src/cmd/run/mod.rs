@@ -43,6 +43,7 @@ use serocs_control::cell::HumanObservation;
 use serocs_control::cfs::CfsPlanner;
 use serocs_control::predict::PredictorKind;
 use serocs_control::session::{MotionCommand, Session, SessionInput, TickTrigger};
+use serocs_control::task::Task;
 use serocs_control::telemetry::{TimingTelemetry, fault};
 use serocs_control::workcell::Workcell;
 
@@ -150,7 +151,13 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // The robot, the workcell and the models.
     let robot = RobotAsset::load(cfg.robot_urdf(), "robot.urdf")?;
     let model = robot.model.clone();
-    let workcell = Workcell::experiment(&model)?;
+    let mut workcell = Workcell::experiment(&model)?;
+    if let Some(path) = cfg.task_file() {
+        let task = Task::load(path).map_err(|e| anyhow::anyhow!("task.file: {e}"))?;
+        workcell.resolved_task = task
+            .resolve(&model)
+            .map_err(|e| anyhow::anyhow!("task.file: {}: {e}", path.display()))?;
+    }
     let cell_cfg = cfg.cell_config(kind);
     // The session checks its configuration now. The models are at hand (shipped or from a
     // file) unless a training was asked; it and the efficiency reference follow in the
