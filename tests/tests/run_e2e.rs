@@ -279,7 +279,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         .recv_timeout(Duration::from_secs(240))
         .expect("serocs started its control loop within 240 s");
     eprintln!(
-        "serocs start-up (training, reference run): {:.1} s",
+        "serocs start-up (process start to the control loop): {:.1} s",
         (started - spawned).as_secs_f64()
     );
 
