@@ -1,49 +1,23 @@
 //! The closed-loop cell and study: determinism, a short study, and each fault's defined
 //! behaviour at the cell level.
 
-use std::sync::OnceLock;
+mod fixture;
 
 use nalgebra::Vector3;
 use serocs_control::cell::{
     Cell, CellConfig, CellError, CellInput, HumanObservation, MeasuredState,
 };
 use serocs_control::cfs::CfsPlanner;
-use serocs_control::data::synthetic::{MotionPath, SubjectParams, dataset};
-use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
+use serocs_control::data::synthetic::{MotionPath, SubjectParams};
+use serocs_control::predict::PredictorKind;
 use serocs_control::replan::{self, PlanRequest};
-use serocs_control::robot::{JointVector, RobotModel};
+use serocs_control::robot::JointVector;
 use serocs_control::study::{
     Reference, StudyConfig, TrialResult, TrialSpec, reference_run, run_trial,
 };
 use serocs_control::telemetry::fault;
-use serocs_control::workcell::Workcell;
 
-struct Fixture {
-    model: RobotModel,
-    workcell: Workcell,
-    models: TrainedModels,
-}
-
-/// Models trained briefly (a few epochs on two subjects): the tests need working models, not
-/// good ones.
-fn fixture() -> &'static Fixture {
-    static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/lrmate200id7l.urdf");
-        let model = RobotModel::from_urdf_path(urdf).expect("URDF loads");
-        let workcell = Workcell::experiment(&model).expect("workcell");
-        let mut cfg = PredictConfig::default();
-        cfg.linear_sgd.epochs = 3;
-        cfg.nn_sgd.epochs = 3;
-        let data = dataset(1, 2, 1, 20.0);
-        let models = train(&data, &cfg, &mut |_| {}).expect("training");
-        Fixture {
-            model,
-            workcell,
-            models,
-        }
-    })
-}
+use fixture::fixture;
 
 fn short_study_config() -> StudyConfig {
     let mut cfg = StudyConfig::new(CellConfig::default());

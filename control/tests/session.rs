@@ -2,44 +2,21 @@
 //! stop/hold edge, a link drop through the simulated link (hold, clear, resume from the
 //! measured arm), state events between deadlines, and the study run "as serocs run".
 
-use std::sync::OnceLock;
+mod fixture;
 
 use serocs_control::cell::{CellConfig, HumanObservation};
-use serocs_control::data::synthetic::{MotionPath, SubjectParams, dataset};
+
+use fixture::fixture;
+use serocs_control::data::synthetic::{MotionPath, SubjectParams};
 use serocs_control::motion::MotionLimits;
-use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels, train};
-use serocs_control::robot::{JointVector, RobotModel};
+use serocs_control::predict::PredictorKind;
+use serocs_control::robot::JointVector;
 use serocs_control::session::{ControllerState, MotionCommand, Session, SessionInput, TickTrigger};
 use serocs_control::sim::controller_link::{
     LinkFaultKind, LinkFaultWindow, LinkModel, SimulatedLink,
 };
 use serocs_control::study::{StudyConfig, TrialSpec, reference_run, run_trial};
 use serocs_control::telemetry::fault;
-use serocs_control::workcell::Workcell;
-
-struct Fixture {
-    model: RobotModel,
-    workcell: Workcell,
-    models: TrainedModels,
-}
-
-fn fixture() -> &'static Fixture {
-    static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let urdf = concat!(env!("CARGO_MANIFEST_DIR"), "/urdf/lrmate200id7l.urdf");
-        let model = RobotModel::from_urdf_path(urdf).expect("URDF loads");
-        let workcell = Workcell::experiment(&model).expect("workcell");
-        let mut cfg = PredictConfig::default();
-        cfg.linear_sgd.epochs = 3;
-        cfg.nn_sgd.epochs = 3;
-        let models = train(&dataset(1, 2, 1, 20.0), &cfg, &mut |_| {}).expect("training");
-        Fixture {
-            model,
-            workcell,
-            models,
-        }
-    })
-}
 
 fn far_human(t: f64) -> [HumanObservation; 1] {
     [HumanObservation {

@@ -20,7 +20,7 @@ use serocs_control::params::{CountRange, Range};
 use serocs_control::predict::{PredictConfig, PredictorKind, TrainedModels};
 use serocs_control::robot::RobotModel;
 use serocs_control::sim::recorded::RecordedHuman;
-use serocs_control::study::{StudyConfig, reference_run};
+use serocs_control::study::{Reference, StudyConfig, TrialResult, reference_run};
 use serocs_control::workcell::Workcell;
 
 use super::arg;
@@ -115,6 +115,47 @@ const LATENCY_S: Range = arg::closed(0.0, 1.0);
 /// human's motions.
 const SOLVE_TIME_S: Range = arg::closed(0.0, 1.0);
 
+/// One study's outcome: its human-free reference, every trial, the summaries, the wall time.
+struct StudyOutcome {
+    reference: Reference,
+    results: Vec<TrialResult>,
+    summaries: Vec<Summary>,
+    wall: f64,
+}
+
+/// Runs every condition of a study under `cfg` (reference run included), with a progress bar.
+fn study(
+    args: &Args,
+    setup: &Setup,
+    cfg: &StudyConfig,
+    label: &str,
+) -> anyhow::Result<StudyOutcome> {
+    let started = Instant::now();
+    let reference = reference_run(&setup.model, &setup.workcell, &setup.models, cfg)?;
+    let total = PredictorKind::ALL.len() as u64 * u64::from(MOTIONS) * u64::from(args.trials);
+    let pb = bar(total, label, args.quiet);
+    let results = run_all(
+        setup,
+        cfg,
+        &reference,
+        &PredictorKind::ALL,
+        args.trials,
+        args.seed,
+        &pb,
+    )?;
+    pb.finish_and_clear();
+    let summaries = PredictorKind::ALL
+        .iter()
+        .map(|&k| summarise(&results, k))
+        .collect();
+    Ok(StudyOutcome {
+        reference,
+        results,
+        summaries,
+        wall: started.elapsed().as_secs_f64(),
+    })
+}
+
 /// Models from a file (`--model`); else the shipped pre-trained model when a training with
 /// `cfg` would give exactly it (its training settings are the shipped model's: the study's
 /// default, which then needs no 13–19 s training and gives the same numbers); else trained on
@@ -203,59 +244,31 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         return sweep::sweep(&args, &setup, cell);
     }
     let cfg = study_config(&args, cell);
-    let started = Instant::now();
-    let reference = reference_run(&setup.model, &setup.workcell, &setup.models, &cfg)?;
-    let total = PredictorKind::ALL.len() as u64 * u64::from(MOTIONS) * u64::from(args.trials); // set exactly in run_all
-    let pb = bar(total, "study", args.quiet);
-    let results = run_all(
-        &setup,
-        &cfg,
-        &reference,
-        &PredictorKind::ALL,
-        args.trials,
-        args.seed,
-        &pb,
-    )?;
-    pb.finish_and_clear();
-    let wall = started.elapsed().as_secs_f64();
-    let summaries: Vec<Summary> = PredictorKind::ALL
-        .iter()
-        .map(|&k| summarise(&results, k))
-        .collect();
-    print_table(&summaries);
+    let ideal = study(&args, &setup, &cfg, "study")?;
+    print_table(&ideal.summaries);
     eprintln!(
-        "{} trials in {wall:.1} s on {} threads ({:.1} trials/s)",
-        results.len(),
+        "{} trials in {:.1} s on {} threads ({:.1} trials/s)",
+        ideal.results.len(),
+        ideal.wall,
         rayon::current_num_threads(),
-        results.len() as f64 / wall
+        ideal.results.len() as f64 / ideal.wall
     );
+    let (reference, results, summaries, wall) =
+        (ideal.reference, ideal.results, ideal.summaries, ideal.wall);
     // The same trials through the link and planner models of `serocs run`.
     let as_run = if args.as_run {
-        let run_cfg = cfg.clone().as_run(args.solve_time);
-        let started = Instant::now();
-        let run_reference = reference_run(&setup.model, &setup.workcell, &setup.models, &run_cfg)?;
-        let pb = bar(total, "as serocs run", args.quiet);
-        let run_results = run_all(
+        let run = study(
+            &args,
             &setup,
-            &run_cfg,
-            &run_reference,
-            &PredictorKind::ALL,
-            args.trials,
-            args.seed,
-            &pb,
+            &cfg.clone().as_run(args.solve_time),
+            "as serocs run",
         )?;
-        pb.finish_and_clear();
-        let wall = started.elapsed().as_secs_f64();
-        let run_summaries: Vec<Summary> = PredictorKind::ALL
-            .iter()
-            .map(|&k| summarise(&run_results, k))
-            .collect();
-        eprintln!("as serocs run ({wall:.1} s):");
-        print_table(&run_summaries);
+        eprintln!("as serocs run ({:.1} s):", run.wall);
+        print_table(&run.summaries);
         Some(report::AsRun {
             solve_time: args.solve_time,
-            summaries: run_summaries,
-            wall,
+            summaries: run.summaries,
+            wall: run.wall,
         })
     } else {
         None
