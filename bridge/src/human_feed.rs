@@ -269,6 +269,7 @@ enum Source {
 pub struct HumanFeed {
     source: Source,
     observations: u64,
+    superseded: u64,
 }
 
 impl std::fmt::Debug for HumanFeed {
@@ -315,6 +316,7 @@ impl HumanFeed {
         Self {
             source,
             observations: 0,
+            superseded: 0,
         }
     }
 
@@ -342,6 +344,41 @@ impl HumanFeed {
         o
     }
 
+    /// The observations that became available by cell time `t`, oldest first, written to
+    /// the front of `out`; returns how many. Never blocks.
+    ///
+    /// The simulated tracker gives its newest frame (each with its own capture time). The
+    /// received sources (ros, lcm) are stamped `t` here, having no capture time the feed uses
+    /// yet, so of everything queued since the last poll only the newest is handed out — the
+    /// older ones would otherwise reach the cell with the same stamp and be rejected as out of
+    /// order — and the rest are counted as [`superseded`](Self::superseded).
+    pub fn poll_into(&mut self, t: f64, out: &mut [HumanObservation]) -> usize {
+        if out.is_empty() {
+            return 0;
+        }
+        let mut newest = None;
+        while let Some(o) = self.poll(t) {
+            if newest.replace(o).is_some() {
+                self.superseded += 1;
+            }
+            if matches!(self.source, Source::Sensed { .. }) {
+                break;
+            }
+        }
+        match newest {
+            Some(o) => {
+                out[0] = o;
+                1
+            }
+            None => 0,
+        }
+    }
+
+    /// Received samples that a newer one replaced within the same poll.
+    pub fn superseded(&self) -> u64 {
+        self.superseded
+    }
+
     /// Observations handed out so far.
     pub fn observations(&self) -> u64 {
         self.observations
@@ -352,6 +389,30 @@ impl HumanFeed {
 mod tests {
     use super::*;
     use serocs_control::data::Sample;
+
+    #[test]
+    fn received_samples_queued_since_the_last_poll_give_the_newest_only() {
+        let queue = DropOldest::new(8);
+        let mut feed = HumanFeed::ros(queue.clone());
+        for z in [0.1, 0.2, 0.3] {
+            queue.push(RosHumanSample {
+                stamp: Default::default(),
+                wrist: Vector3::new(1.0, 0.0, z),
+                action: Some(2),
+            });
+        }
+        let mut out = [HumanObservation {
+            t_capture: 0.0,
+            wrist: Vector3::zeros(),
+            elbow: None,
+            action: 0,
+        }; 4];
+        assert_eq!(feed.poll_into(0.5, &mut out), 1);
+        assert_eq!(out[0].wrist.z, 0.3, "the newest");
+        assert_eq!((out[0].t_capture, out[0].action), (0.5, 2));
+        assert_eq!(feed.superseded(), 2);
+        assert_eq!(feed.poll_into(0.6, &mut out), 0, "the queue was drained");
+    }
 
     fn trajectory(motion: u32, points: &[(f64, [f64; 3])]) -> Trajectory {
         Trajectory {

@@ -250,6 +250,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         elbow: None,
         action: 0,
     }; HUMAN_SAMPLES_PER_TICK];
+    let mut polled = human;
     let mut background = Some(background);
     let mut failure: Option<anyhow::Error> = None;
 
@@ -296,11 +297,11 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         let health = client.health();
         let (controller, link) = session_view(started, seen_seq, state.as_ref(), &health);
 
-        // Every human sample since the last tick, through the drills.
+        // The human samples since the last tick, through the drills.
         let mut n_human = 0;
-        while n_human < HUMAN_SAMPLES_PER_TICK {
-            let Some(obs) = human_feed.poll(t) else { break };
-            if let Some(obs) = drill.filter_human(t, Some(obs)) {
+        let n_polled = human_feed.poll_into(t, &mut polled);
+        for &sample in &polled[..n_polled] {
+            if let Some(obs) = drill.filter_human(t, Some(sample)) {
                 human[n_human] = obs;
                 n_human += 1;
             }
