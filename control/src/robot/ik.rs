@@ -7,9 +7,12 @@
 //! The method is the damped least-squares (Levenberg–Marquardt) step
 //! `Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e`, where `e` is the flange's position error (and, for a full pose
 //! goal, its rotation error as a rotation vector) and `J` the matching rows of the flange's
-//! geometric Jacobian. The damping keeps the step bounded near singularities; each step is
-//! scaled down to at most [`IkOptions::max_step`] per joint and the result clamped into the
-//! joint limits, so every iterate — and every answer — lies within the limits.
+//! geometric Jacobian. The damping keeps the step bounded near singularities and adapts
+//! (smaller after a step that lowers the error, larger after one that does not), so the solver
+//! is a short gradient step far from a solution and Gauss–Newton near one. Each step is scaled
+//! down to at most [`IkOptions::max_step`] per joint and the result clamped into the joint
+//! limits, so every iterate — and every answer — lies within the limits. When the seed leads
+//! to a local minimum, fixed restart points are tried ([`IkOptions::restarts`]).
 
 use nalgebra::{Isometry3, Matrix3, Matrix6, Point3, UnitQuaternion, Vector3, Vector6};
 
