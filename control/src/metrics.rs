@@ -76,11 +76,6 @@ impl TrialAccumulator {
         }
     }
 
-    /// Frames pushed so far.
-    pub fn frames(&self) -> u64 {
-        self.frames
-    }
-
     /// Adds one frame. `d_min` is the safety distance the share-below figure is taken against.
     pub fn push(&mut self, frame: Frame, d_min: f64) {
         self.frames += 1;

@@ -46,11 +46,12 @@ impl EfficiencyReference {
 #[derive(Debug, Clone)]
 pub struct SessionMetrics {
     d_min: f64,
-    safety: TrialAccumulator,
+    /// Every frame as pushed: eq. 11, the prediction error, and the distance to the session's
+    /// own goal (eq. 12's denominator comes from the reference, below).
+    acc: TrialAccumulator,
     reference: Option<Arc<EfficiencyReference>>,
     sum_target_distance: f64,
     target_frames: u64,
-    sum_own_target_distance: f64,
     pending: Vec<(f64, Vector3<f64>)>,
     pending_dropped: u64,
 }
@@ -60,11 +61,10 @@ impl SessionMetrics {
     pub fn new(d_min: f64, reference: Option<Arc<EfficiencyReference>>) -> Self {
         Self {
             d_min,
-            safety: TrialAccumulator::new(),
+            acc: TrialAccumulator::new(),
             reference,
             sum_target_distance: 0.0,
             target_frames: 0,
-            sum_own_target_distance: 0.0,
             pending: Vec::with_capacity(PENDING_FRAMES),
             pending_dropped: 0,
         }
@@ -92,14 +92,7 @@ impl SessionMetrics {
     /// ([`own_target_distance`](Self::own_target_distance)); eq. 12 takes its target from the
     /// reference. Never allocates.
     pub fn push(&mut self, t: f64, flange: Vector3<f64>, frame: Frame) {
-        self.sum_own_target_distance += frame.target_distance;
-        self.safety.push(
-            Frame {
-                target_distance: 0.0,
-                ..frame
-            },
-            self.d_min,
-        );
+        self.acc.push(frame, self.d_min);
         match &self.reference {
             Some(r) => {
                 if let Some(target) = r.target_at(t) {
@@ -115,11 +108,11 @@ impl SessionMetrics {
     /// Mean distance from the flange to the goal the session itself pursued, m: `D_RT` when
     /// the session is the human-free reference run.
     pub fn own_target_distance(&self) -> f64 {
-        let n = self.safety.frames();
-        if n == 0 {
+        let m = self.acc.finish(None);
+        if m.frames == 0 {
             f64::NAN
         } else {
-            self.sum_own_target_distance / n as f64
+            m.mean_target_distance
         }
     }
 
@@ -135,7 +128,7 @@ impl SessionMetrics {
 
     /// The metrics so far: eq. 11 over every frame, eq. 12 over the frames with a target.
     pub fn finish(&self) -> TrialMetrics {
-        let mut m = self.safety.finish(None);
+        let mut m = self.acc.finish(None);
         if self.target_frames > 0 {
             m.mean_target_distance = self.sum_target_distance / self.target_frames as f64;
             m.efficiency = self

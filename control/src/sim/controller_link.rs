@@ -90,8 +90,8 @@ impl LinkModel {
 pub struct SimulatedLink {
     cfg: LinkModel,
     arm: JointMotion,
-    /// Newest state sampled, with its sampling time and sequence number.
-    sampled: (JointSample, f64, u64),
+    /// Sequence number of the newest state sampled.
+    seq: u64,
     /// The state the driver has (arrived after the latency).
     delivered: Option<ControllerState>,
     /// States sampled but not yet delivered (at most a few: latency ≪ period is expected;
@@ -104,7 +104,6 @@ pub struct SimulatedLink {
     was_down: bool,
     counters: LinkTelemetry,
     last_sample_at: Option<f64>,
-    offered_now: bool,
 }
 
 impl SimulatedLink {
@@ -112,11 +111,10 @@ impl SimulatedLink {
     pub fn new(cfg: LinkModel, limits: MotionLimits, q0: JointVector) -> Self {
         let mut arm = JointMotion::new(limits, q0);
         arm.set_speed_override(cfg.speed_override);
-        let s = arm.sample();
         Self {
             cfg,
             arm,
-            sampled: (s, 0.0, 0),
+            seq: 0,
             delivered: None,
             in_transit: None,
             mailbox: None,
@@ -125,7 +123,6 @@ impl SimulatedLink {
             was_down: false,
             counters: LinkTelemetry::default(),
             last_sample_at: None,
-            offered_now: false,
         }
     }
 
@@ -164,8 +161,8 @@ impl SimulatedLink {
             .is_none_or(|at| now - at >= self.cfg.state_period - 1e-12);
         if due {
             let s = self.arm.sample();
-            let seq = self.sampled.2 + 1;
-            self.sampled = (s, now, seq);
+            self.seq += 1;
+            let seq = self.seq;
             self.last_sample_at = Some(now);
             if !down {
                 let state = ControllerState {
@@ -191,7 +188,7 @@ impl SimulatedLink {
             self.ack_due = None;
             self.counters.points_acked += 1;
         }
-        self.try_send(now);
+        self.send_mailbox(now);
     }
 
     /// The driver's report for the session's tick at `now`.
@@ -223,11 +220,16 @@ impl SimulatedLink {
         }
         match *motion {
             MotionCommand::Move { q, .. } => {
-                if !self.fault_latched && !self.active(now, LinkFaultKind::Drop) {
+                // A latched or dropped link takes no setpoint, not even into the mailbox.
+                if self.fault_latched || self.active(now, LinkFaultKind::Drop) {
+                    return;
+                }
+                if self.cfg.mailbox {
                     self.mailbox = Some(q);
-                    self.offered_now = true;
-                    self.try_send(now);
-                    self.offered_now = false;
+                    self.send_mailbox(now);
+                } else if self.can_send(now) {
+                    // No mailbox: a setpoint the controller cannot take now is dropped.
+                    self.send(now, q);
                 }
             }
             MotionCommand::Stop => {
@@ -238,26 +240,31 @@ impl SimulatedLink {
         }
     }
 
-    fn try_send(&mut self, now: f64) {
-        if self.ack_due.is_some()
-            || self.fault_latched
-            || self.active(now, LinkFaultKind::Drop)
-            || self.active(now, LinkFaultKind::AckStall)
-            || !self.arm.ready_for_next()
+    /// The controller takes a point now: the link is up and unfaulted, no acknowledgement is
+    /// outstanding, the TP is not stalled and the arm is ready for the next point.
+    fn can_send(&self, now: f64) -> bool {
+        self.ack_due.is_none()
+            && !self.fault_latched
+            && !self.active(now, LinkFaultKind::Drop)
+            && !self.active(now, LinkFaultKind::AckStall)
+            && self.arm.ready_for_next()
+    }
+
+    /// Sends the mailbox's setpoint when the controller takes one.
+    fn send_mailbox(&mut self, now: f64) {
+        if self.can_send(now)
+            && let Some(q) = self.mailbox.take()
         {
-            return;
+            self.send(now, q);
         }
-        let offered = self.mailbox.take();
-        if !self.cfg.mailbox && offered.is_some() && !self.offered_now {
-            return;
-        }
-        if let Some(q) = offered {
-            // A point outside the limits is refused by the model, as the controller would.
-            if self.arm.set_target(TrajectoryPoint::at(q)).is_ok() && self.cfg.ack_latency > 0.0 {
-                self.ack_due = Some(now + self.cfg.ack_latency);
-            } else {
-                self.counters.points_acked += 1;
-            }
+    }
+
+    fn send(&mut self, now: f64, q: JointVector) {
+        // A point outside the limits is refused by the model, as the controller would.
+        if self.arm.set_target(TrajectoryPoint::at(q)).is_ok() && self.cfg.ack_latency > 0.0 {
+            self.ack_due = Some(now + self.cfg.ack_latency);
+        } else {
+            self.counters.points_acked += 1;
         }
     }
 
@@ -273,6 +280,20 @@ mod tests {
 
     fn q(v: f64) -> JointVector {
         JointVector::repeat(v)
+    }
+
+    /// A setpoint with every joint at `v`, at rest.
+    fn move_to(v: f64) -> MotionCommand {
+        MotionCommand::Move {
+            q: q(v),
+            qd: q(0.0),
+        }
+    }
+
+    /// A link of `cfg` with one injected fault, its arm at rest at 0.
+    fn link_with(mut cfg: LinkModel, kind: LinkFaultKind, from: f64, until: f64) -> SimulatedLink {
+        cfg.faults.push(LinkFaultWindow { kind, from, until });
+        SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0))
     }
 
     #[test]
@@ -303,34 +324,13 @@ mod tests {
         cfg.ack_latency = 0.02;
         let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
         l.poll(0.0);
-        l.command(
-            0.0,
-            &MotionCommand::Move {
-                q: q(0.001),
-                qd: q(0.0),
-            },
-            false,
-        );
+        l.command(0.0, &move_to(0.001), false);
         assert_eq!(l.arm.target(), Some(q(0.001)));
         // Before the ack, newer setpoints wait in the one-slot mailbox.
         l.step(0.008);
         l.poll(0.008);
-        l.command(
-            0.008,
-            &MotionCommand::Move {
-                q: q(0.002),
-                qd: q(0.0),
-            },
-            false,
-        );
-        l.command(
-            0.009,
-            &MotionCommand::Move {
-                q: q(0.003),
-                qd: q(0.0),
-            },
-            false,
-        );
+        l.command(0.008, &move_to(0.002), false);
+        l.command(0.009, &move_to(0.003), false);
         assert_eq!(l.arm.target(), Some(q(0.001)));
         l.step(0.02);
         l.poll(0.03);
@@ -339,22 +339,9 @@ mod tests {
 
     #[test]
     fn a_drop_latches_a_fault_stops_the_arm_and_needs_a_clear() {
-        let mut cfg = LinkModel::ideal();
-        cfg.faults.push(LinkFaultWindow {
-            kind: LinkFaultKind::Drop,
-            from: 0.1,
-            until: 0.2,
-        });
-        let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
+        let mut l = link_with(LinkModel::ideal(), LinkFaultKind::Drop, 0.1, 0.2);
         l.poll(0.0);
-        l.command(
-            0.0,
-            &MotionCommand::Move {
-                q: q(0.5),
-                qd: q(0.0),
-            },
-            false,
-        );
+        l.command(0.0, &move_to(0.5), false);
         l.poll(0.15);
         let (_, status) = l.report(0.15);
         assert!(!status.motion_connected && status.fault_latched);
@@ -362,45 +349,18 @@ mod tests {
         l.poll(0.25);
         let (_, status) = l.report(0.25);
         assert!(status.motion_connected && status.fault_latched);
-        l.command(
-            0.25,
-            &MotionCommand::Move {
-                q: q(0.5),
-                qd: q(0.0),
-            },
-            false,
-        );
+        l.command(0.25, &move_to(0.5), false);
         assert_eq!(l.arm.target(), None, "latched: no motion until cleared");
-        l.command(
-            0.25,
-            &MotionCommand::Move {
-                q: q(0.5),
-                qd: q(0.0),
-            },
-            true,
-        );
+        l.command(0.25, &move_to(0.5), true);
         assert_eq!(l.arm.target(), Some(q(0.5)));
         assert_eq!(l.report(0.25).1.telemetry.reconnects, 1);
     }
 
     #[test]
     fn an_ack_stall_takes_no_point() {
-        let mut cfg = LinkModel::as_run();
-        cfg.faults.push(LinkFaultWindow {
-            kind: LinkFaultKind::AckStall,
-            from: 0.0,
-            until: 0.1,
-        });
-        let mut l = SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0));
+        let mut l = link_with(LinkModel::as_run(), LinkFaultKind::AckStall, 0.0, 0.1);
         l.poll(0.0);
-        l.command(
-            0.0,
-            &MotionCommand::Move {
-                q: q(0.5),
-                qd: q(0.0),
-            },
-            false,
-        );
+        l.command(0.0, &move_to(0.5), false);
         assert_eq!(l.arm.target(), None);
         l.poll(0.1);
         assert_eq!(l.arm.target(), Some(q(0.5)), "taken once the stall ends");
