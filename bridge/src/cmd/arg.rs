@@ -64,6 +64,16 @@ pub(crate) const fn open_closed(lo: f64, hi: f64) -> Range {
 /// 15–120 Hz; beyond 1 kHz a rate is a typo, and the windows it makes would span microseconds).
 pub(crate) const DATA_RATE_HZ: Range = open_closed(0.0, 1000.0);
 
+/// Accepts only `name:=value` ROS arguments (remappings, `__name:=`, …) as positionals, for
+/// the commands that start a ROS node (`run`, `replay`).
+pub(crate) fn ros_arg(s: &str) -> Result<String, String> {
+    if s.contains(":=") {
+        Ok(s.to_string())
+    } else {
+        Err(format!("`{s}` is not a ROS argument (name:=value)"))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -50,17 +50,8 @@ pub(crate) struct Args {
     #[arg(long)]
     no_ros: bool,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
-    #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
+    #[arg(value_name = "ROS_ARG", value_parser = super::arg::ros_arg)]
     ros_args: Vec<String>,
-}
-
-/// Accepts only `name:=value` ROS arguments as positionals.
-fn ros_arg(s: &str) -> Result<String, String> {
-    if s.contains(":=") {
-        Ok(s.to_string())
-    } else {
-        Err(format!("`{s}` is not a ROS argument (name:=value)"))
-    }
 }
 
 /// A publisher for one recorded channel, erased over the message type.
@@ -156,9 +147,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let node = if args.no_ros {
         None
     } else {
-        let ros_args: Vec<String> = std::env::args().filter(|a| a.contains(":=")).collect();
         Some(
-            Node::start(NodeOptions::from_env(&args.name, &ros_args))
+            Node::start(NodeOptions::from_env(&args.name, &args.ros_args))
                 .context("starting the ROS 1 node")?,
         )
     };

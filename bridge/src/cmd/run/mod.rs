@@ -89,17 +89,8 @@ pub(crate) struct Args {
     #[arg(long = "inject", value_name = "KIND@T[+DUR]")]
     inject: Vec<Injection>,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
-    #[arg(value_name = "ROS_ARG", value_parser = ros_arg)]
+    #[arg(value_name = "ROS_ARG", value_parser = super::arg::ros_arg)]
     ros_args: Vec<String>,
-}
-
-/// Accepts only `name:=value` ROS arguments as positionals.
-fn ros_arg(s: &str) -> Result<String, String> {
-    if s.contains(":=") {
-        Ok(s.to_string())
-    } else {
-        Err(format!("`{s}` is not a ROS argument (name:=value)"))
-    }
 }
 
 fn predictor_kind(cfg: &RunConfig, flag: Option<&str>) -> anyhow::Result<PredictorKind> {
@@ -173,7 +164,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let (sim, client) = setup::controller(&cfg, &workcell)?;
     let joint_names: Vec<String> = model.joint_names().to_vec();
     let lcm = setup::lcm(&cfg, &joint_names)?;
-    let ros = setup::ros(&cfg, &model, &robot.urdf);
+    let ros = setup::ros(&cfg, &args.ros_args, &model, &robot.urdf);
     let recorder = if cfg.record.enabled {
         Some(
             serocs_bridge::record_session::SessionRecorder::start(

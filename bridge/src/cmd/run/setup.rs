@@ -194,12 +194,12 @@ pub(super) fn human_feed(cfg: &RunConfig, ros: Option<&Ros1Bridge>) -> anyhow::R
 /// control goes on.
 pub(super) fn ros(
     cfg: &RunConfig,
+    ros_args: &[String],
     model: &RobotModel,
     robot_description: &str,
 ) -> Option<Ros1Bridge> {
     use serocs_bridge::ros1::bridge_thread::Ros1BridgeConfig;
-    let args: Vec<String> = std::env::args().filter(|a| a.contains(":=")).collect();
-    let settings = cfg.ros_settings(&args, |k| std::env::var(k).ok())?;
+    let settings = cfg.ros_settings(ros_args, |k| std::env::var(k).ok())?;
     let mut bc = Ros1BridgeConfig::new(settings.node);
     bc.telemetry.joint_names = model.joint_names().to_vec();
     bc.link_frames = serocs_bridge::ros1::robot_frames::link_frames(model);
