@@ -54,6 +54,31 @@ impl Outside {
         }
         cmd.output().expect("the copied binary starts")
     }
+
+    /// A 2 s session with ROS and LCM off and `extra` arguments, which must exit 0; returns
+    /// its stdout.
+    fn session(&self, extra: &[&str]) -> String {
+        let mut args = vec![
+            "run",
+            "--duration",
+            "2",
+            "--quiet",
+            "--set",
+            "ros.enabled=false",
+            "--set",
+            "lcm.enabled=false",
+        ];
+        args.extend_from_slice(extra);
+        let out = self.run(&args);
+        let (stdout, stderr) = text(&out);
+        assert!(
+            out.status.success(),
+            "exit {:?}\nstdout:\n{stdout}\nstderr:\n{stderr}",
+            out.status
+        );
+        assert!(stdout.contains("session: "), "no summary:\n{stdout}");
+        stdout
+    }
 }
 
 fn text(out: &Output) -> (String, String) {
@@ -66,23 +91,7 @@ fn text(out: &Output) -> (String, String) {
 #[test]
 fn a_copied_binary_runs_a_session_on_its_embedded_assets() {
     let o = Outside::new();
-    let out = o.run(&[
-        "run",
-        "--duration",
-        "2",
-        "--quiet",
-        "--set",
-        "ros.enabled=false",
-        "--set",
-        "lcm.enabled=false",
-    ]);
-    let (stdout, stderr) = text(&out);
-    assert!(
-        out.status.success(),
-        "exit {:?}\nstdout:\n{stdout}\nstderr:\n{stderr}",
-        out.status
-    );
-    assert!(stdout.contains("session: "), "no summary:\n{stdout}");
+    let stdout = o.session(&[]);
     assert!(stdout.contains("safety (eq. 11"), "no summary:\n{stdout}");
     assert!(stdout.contains("prediction error"), "no summary:\n{stdout}");
 }
@@ -141,25 +150,7 @@ fn a_lab_task_file_is_run_and_an_unreachable_goal_is_named() {
         "name = \"pick\"\nrepeat = false\n\n[[goal]]\nname = \"home\"\njoints = [0.0, 0.0, 0.0, 0.0, -1.2, 0.0]\ndwell_s = 0.1\n\n[[goal]]\nname = \"above_bin\"\nposition = [0.45, 0.10, 0.30]\norientation = \"down\"\ndwell_s = 0.1\n",
     )
     .unwrap();
-    let out = o.run(&[
-        "run",
-        "--duration",
-        "2",
-        "--quiet",
-        "--set",
-        "task.file=pick.toml",
-        "--set",
-        "ros.enabled=false",
-        "--set",
-        "lcm.enabled=false",
-    ]);
-    let (stdout, stderr) = text(&out);
-    assert!(
-        out.status.success(),
-        "exit {:?}\nstdout:\n{stdout}\nstderr:\n{stderr}",
-        out.status
-    );
-    assert!(stdout.contains("session: "), "no summary:\n{stdout}");
+    o.session(&["--set", "task.file=pick.toml"]);
 
     std::fs::write(
         o.cwd.path().join("far.toml"),

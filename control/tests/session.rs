@@ -15,7 +15,7 @@ use serocs_control::session::{ControllerState, MotionCommand, Session, SessionIn
 use serocs_control::sim::controller_link::{
     LinkFaultKind, LinkFaultWindow, LinkModel, SimulatedLink,
 };
-use serocs_control::study::{StudyConfig, TrialSpec, reference_run, run_trial};
+use serocs_control::study::{Reference, StudyConfig, TrialSpec, reference_run, run_trial};
 use serocs_control::telemetry::fault;
 
 fn far_human(t: f64) -> [HumanObservation; 1] {
@@ -198,42 +198,27 @@ fn the_study_runs_as_serocs_run_and_stays_deterministic() {
         trial: 0,
         seed: 5,
     };
+    let trial = |cfg: &StudyConfig, reference: &Reference| {
+        run_trial(
+            spec,
+            &human,
+            &f.model,
+            &f.workcell,
+            &f.models,
+            cfg,
+            reference,
+        )
+        .unwrap()
+    };
     let r_ideal = reference_run(&f.model, &f.workcell, &f.models, &ideal).unwrap();
     let r_run = reference_run(&f.model, &f.workcell, &f.models, &as_run).unwrap();
-    let a = run_trial(
-        spec,
-        &human,
-        &f.model,
-        &f.workcell,
-        &f.models,
-        &as_run,
-        &r_run,
-    )
-    .unwrap();
-    let b = run_trial(
-        spec,
-        &human,
-        &f.model,
-        &f.workcell,
-        &f.models,
-        &as_run,
-        &r_run,
-    )
-    .unwrap();
+    let a = trial(&as_run, &r_run);
+    let b = trial(&as_run, &r_run);
     assert_eq!(
         a, b,
         "a trial is a pure function of its inputs, with the models too"
     );
-    let i = run_trial(
-        spec,
-        &human,
-        &f.model,
-        &f.workcell,
-        &f.models,
-        &ideal,
-        &r_ideal,
-    )
-    .unwrap();
+    let i = trial(&ideal, &r_ideal);
     assert_ne!(
         a.metrics, i.metrics,
         "the link and planner models change the trial"
