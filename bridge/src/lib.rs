@@ -14,6 +14,7 @@ pub mod drill;
 pub mod fanuc;
 pub mod human_feed;
 pub mod lcm;
+pub mod log_limit;
 pub mod planner_thread;
 pub mod queue;
 pub mod record;

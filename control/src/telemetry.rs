@@ -205,8 +205,17 @@ pub mod fault {
     pub const LCM_DOWN: u32 = 1 << 9;
     /// The session is starting: the predictor's models are not ready yet and the robot holds.
     pub const STARTING: u32 = 1 << 10;
+    /// Protective stop (ISO/TS 15066 speed and separation monitoring): the robot and human
+    /// capsules are closer than `ssa.d_stop` (or in contact); the commanded joint speed is zero
+    /// until the separation has stayed above `d_min` for `ssa.resume_after_s`.
+    pub const PROTECTIVE_STOP: u32 = 1 << 11;
+    /// A fault is latched: the robot holds until an operator resets it (`~reset_fault`, the
+    /// LCM command channel), whatever the link does meanwhile.
+    pub const FAULT_LATCHED: u32 = 1 << 12;
+    /// An operator asked the robot to stop (`~stop`); it holds until `~resume`.
+    pub const OPERATOR_STOP: u32 = 1 << 13;
     /// Number of fault kinds.
-    pub const COUNT: usize = 11;
+    pub const COUNT: usize = 14;
     /// Names of the bits, in bit order.
     pub const NAMES: [&str; COUNT] = [
         "link_lost",
@@ -220,6 +229,9 @@ pub mod fault {
         "ros_down",
         "lcm_down",
         "starting",
+        "protective_stop",
+        "fault_latched",
+        "operator_stop",
     ];
 }
 
@@ -371,6 +383,6 @@ mod tests {
     #[test]
     fn fault_names_match_bits() {
         assert_eq!(fault::NAMES.len(), fault::COUNT);
-        assert_eq!(1u32 << (fault::COUNT - 1), fault::STARTING);
+        assert_eq!(1u32 << (fault::COUNT - 1), fault::OPERATOR_STOP);
     }
 }

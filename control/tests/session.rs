@@ -11,7 +11,9 @@ use serocs_control::data::synthetic::{MotionPath, SubjectParams};
 use serocs_control::motion::MotionLimits;
 use serocs_control::predict::PredictorKind;
 use serocs_control::robot::JointVector;
-use serocs_control::session::{ControllerState, MotionCommand, Session, SessionInput, TickTrigger};
+use serocs_control::session::{
+    ControllerState, MotionCommand, OperatorCommand, Session, SessionInput, TickTrigger,
+};
 use serocs_control::sim::controller_link::{
     LinkFaultKind, LinkFaultWindow, LinkModel, SimulatedLink,
 };
@@ -227,4 +229,48 @@ fn the_study_runs_as_serocs_run_and_stays_deterministic() {
         assert!(r.metrics.safety.is_finite() && r.metrics.efficiency.is_some_and(|e| e > 0.0));
         assert!(r.replans > 0);
     }
+}
+
+#[test]
+fn an_operator_stop_holds_until_resume_and_is_answered() {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::NoPrediction,
+        ..CellConfig::default()
+    };
+    let mut s = Session::new(f.model.clone(), &f.workcell, &f.models, cfg, None).unwrap();
+    let q0 = f.workcell.task.idle.q;
+    let tick = |s: &mut Session, k: u64, op: Option<OperatorCommand>| {
+        let t = k as f64 * 0.008;
+        s.tick(&SessionInput {
+            operator: op,
+            ..SessionInput::at(t, Some(state(k, t, q0)), &far_human(t))
+        })
+    };
+    let out = tick(&mut s, 0, None);
+    assert!(matches!(out.motion, MotionCommand::Move { .. }));
+    assert_eq!(out.operator_reply, None);
+    let refused = tick(&mut s, 1, Some(OperatorCommand::Resume)).operator_reply;
+    assert!(!refused.unwrap().accepted, "nothing to resume");
+    let out = tick(&mut s, 2, Some(OperatorCommand::Stop));
+    assert!(out.operator_reply.unwrap().accepted);
+    assert_eq!(
+        out.motion,
+        MotionCommand::Stop,
+        "the stop takes effect on its own tick"
+    );
+    for k in 3..10 {
+        assert_eq!(tick(&mut s, k, None).motion, MotionCommand::Hold);
+        let tel = s.telemetry();
+        assert!(tel.faults.is_active(fault::OPERATOR_STOP));
+        assert!(
+            !tel.faults.is_active(fault::LINK_LOST),
+            "an operator stop is not a link fault"
+        );
+    }
+    let out = tick(&mut s, 10, Some(OperatorCommand::Resume));
+    assert!(out.operator_reply.unwrap().accepted);
+    assert!(matches!(out.motion, MotionCommand::Move { .. }));
+    assert!(!s.telemetry().faults.is_active(fault::OPERATOR_STOP));
+    assert_eq!(s.summary().faults_raised[13], 1);
 }

@@ -130,7 +130,13 @@ pub struct CellInput {
     pub timing: TimingTelemetry,
     /// External faults the driver raises (e.g. [`fault::ROS_DOWN`], [`fault::LCM_DOWN`]).
     pub external_faults: u32,
+    /// Faults the session raises that hold the arm ([`HOLDING_FAULTS`]: an operator stop, a
+    /// latched fault): reported as active, and the arm holds while any is set.
+    pub holds: u32,
 }
+
+/// The session-level faults that hold the arm when passed in [`CellInput::holds`].
+pub const HOLDING_FAULTS: u32 = fault::OPERATOR_STOP | fault::FAULT_LATCHED;
 
 impl CellInput {
     /// An input with a state and nothing else, the link healthy.
@@ -148,6 +154,7 @@ impl CellInput {
             },
             timing: TimingTelemetry::default(),
             external_faults: 0,
+            holds: 0,
         }
     }
 }
@@ -357,7 +364,8 @@ impl Cell {
             _ => dt_nominal,
         };
         self.last_t = Some(t);
-        let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN);
+        let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN)
+            | input.holds & HOLDING_FAULTS;
         // A late tick (jitter beyond a period), or deadlines the driver's scheduler skipped
         // since the last tick (a scheduler that skips reports small jitter after a stall).
         if input.timing.jitter > dt_nominal
@@ -393,7 +401,8 @@ impl Cell {
         if fresh.is_none() || (!input.motion_possible && !input.estop) {
             faults |= fault::LINK_LOST;
         }
-        let Some(state) = fresh.filter(|_| input.motion_possible && !input.estop) else {
+        let held = input.holds & HOLDING_FAULTS != 0;
+        let Some(state) = fresh.filter(|_| input.motion_possible && !input.estop && !held) else {
             // Hold: nothing to command safely but "stay where you are".
             self.controlling = false;
             self.setpoint = None;

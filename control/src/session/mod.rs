@@ -79,6 +79,43 @@ pub struct SessionInput<'a> {
     /// Simulation only: the ground-truth human–robot distance now, m, scored instead of the
     /// session's own estimate (the study knows the true human; `serocs run` does not).
     pub truth_min_distance: Option<f64>,
+    /// An operator's request that arrived since the last tick (ROS service, LCM command).
+    pub operator: Option<OperatorCommand>,
+}
+
+/// A request from an operator: the ROS services `~stop`, `~resume`, `~reset_fault` and the
+/// LCM command channel map onto these.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OperatorCommand {
+    /// Hold the arm (fault `operator_stop`) until [`OperatorCommand::Resume`].
+    Stop,
+    /// End an operator stop.
+    Resume,
+    /// Clear a latched fault (fault `fault_latched`) once its cause is gone.
+    ResetFault,
+}
+
+impl OperatorCommand {
+    /// The command's name as the services and the LCM channel spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Stop => "stop",
+            Self::Resume => "resume",
+            Self::ResetFault => "reset_fault",
+        }
+    }
+}
+
+/// The session's answer to an [`OperatorCommand`] (std_srvs/Trigger's `success` and
+/// `message`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OperatorReply {
+    /// The command answered.
+    pub command: OperatorCommand,
+    /// Whether it took effect.
+    pub accepted: bool,
+    /// Why, in words an operator reads.
+    pub message: &'static str,
 }
 
 impl<'a> SessionInput<'a> {
@@ -98,6 +135,7 @@ impl<'a> SessionInput<'a> {
             timing: TimingTelemetry::default(),
             external_faults: 0,
             truth_min_distance: None,
+            operator: None,
         }
     }
 }
@@ -132,6 +170,8 @@ pub struct SessionOutput {
     pub plan_request: Option<PlanRequest>,
     /// Telemetry of this tick is to be published (deadline ticks).
     pub publish: bool,
+    /// The answer to this tick's [`SessionInput::operator`] command.
+    pub operator_reply: Option<OperatorReply>,
 }
 
 /// What a finished session reports.
@@ -178,6 +218,8 @@ pub struct Session {
     /// Telemetry while no cell exists (models not ready).
     idle_telemetry: Telemetry,
     stopped: bool,
+    /// An operator stop is in force (fault `operator_stop`).
+    operator_stop: bool,
     fallbacks: u64,
     ticks: u64,
     event_ticks: u64,
@@ -229,6 +271,7 @@ impl Session {
             metrics: SessionMetrics::new(config.ssa.d_min, reference),
             idle_telemetry: Telemetry::empty(config.predictor.name()),
             stopped: false,
+            operator_stop: false,
             fallbacks: 0,
             ticks: 0,
             event_ticks: 0,
@@ -309,9 +352,11 @@ impl Session {
         if !publish {
             self.event_ticks += 1;
         }
+        let operator_reply = input.operator.map(|c| self.operator(c));
         let link = self
             .link
             .update(input.now, input.controller.as_ref(), &input.link);
+        let holds = self.holds();
         let (hold, q, qd, plan_request) = match &mut self.cell {
             Some(cell) => {
                 if let Some(reply) = &input.plan_reply {
@@ -329,6 +374,7 @@ impl Session {
                     link: input.link.telemetry,
                     timing: input.timing,
                     external_faults: input.external_faults,
+                    holds,
                 });
                 if cell.telemetry().safety.fallback {
                     self.fallbacks += 1;
@@ -336,7 +382,7 @@ impl Session {
                 (cmd.hold, cmd.q, cmd.qd, cell.take_plan_request())
             }
             None => {
-                self.waiting_tick(input, &link);
+                self.waiting_tick(input, &link, holds);
                 (true, JointVector::zeros(), JointVector::zeros(), None)
             }
         };
@@ -360,6 +406,38 @@ impl Session {
             clear_link_fault: link.clear_fault,
             plan_request,
             publish,
+            operator_reply,
+        }
+    }
+
+    /// Carries out an operator's command.
+    fn operator(&mut self, command: OperatorCommand) -> OperatorReply {
+        let (accepted, message) = match command {
+            OperatorCommand::Stop if self.operator_stop => (true, "already stopped by an operator"),
+            OperatorCommand::Stop => {
+                self.operator_stop = true;
+                (true, "stopped: the robot holds until resume")
+            }
+            OperatorCommand::Resume if self.operator_stop => {
+                self.operator_stop = false;
+                (true, "resumed: motion restarts from the measured position")
+            }
+            OperatorCommand::Resume => (false, "not stopped by an operator: nothing to resume"),
+            OperatorCommand::ResetFault => (false, "no fault is latched"),
+        };
+        OperatorReply {
+            command,
+            accepted,
+            message,
+        }
+    }
+
+    /// The session-level faults that hold the arm this tick ([`crate::cell::HOLDING_FAULTS`]).
+    fn holds(&self) -> u32 {
+        if self.operator_stop {
+            fault::OPERATOR_STOP
+        } else {
+            0
         }
     }
 
@@ -386,7 +464,7 @@ impl Session {
     }
 
     /// Telemetry of a tick without a cell: the measured robot, the link, and a hold.
-    fn waiting_tick(&mut self, input: &SessionInput<'_>, link: &LinkDecision) {
+    fn waiting_tick(&mut self, input: &SessionInput<'_>, link: &LinkDecision, holds: u32) {
         let Some(w) = self.waiting.as_deref_mut() else {
             return;
         };
@@ -396,7 +474,7 @@ impl Session {
         tel.link = input.link.telemetry;
         tel.timing = input.timing;
         let mut faults =
-            fault::STARTING | (input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN));
+            fault::STARTING | (input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN)) | holds;
         if link.estop {
             faults |= fault::ESTOP;
         }

@@ -318,6 +318,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             },
             external_faults: external,
             truth_min_distance: None,
+            operator: None,
         });
 
         // The session's decisions, carried out.
