@@ -25,8 +25,8 @@ const DATA_ENV: &str = "SEROCS_HUMAN_ASSEMBLY";
 /// Arguments.
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// human_assembly directory (else $SEROCS_HUMAN_ASSEMBLY, else the shared data directory
-    /// beside the working directory, `data::human_assembly::find_near`; skipped if none exists).
+    /// human_assembly directory (else $SEROCS_HUMAN_ASSEMBLY, else `data/human_assembly` under
+    /// the working directory, where the repository ships it; skipped if none exists).
     #[arg(long)]
     human_assembly: Option<PathBuf>,
     /// Skip the human_assembly set even if it is found.
@@ -231,7 +231,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         }
         Some(dir) => notes.push(format!("human_assembly: {} does not exist — **real set skipped**", dir.display())),
         None => notes.push(format!(
-            "human_assembly: not found (no --human-assembly, no ${DATA_ENV}, no ../shared/data/human_assembly) — **real set skipped**"
+            "human_assembly: not found (no --human-assembly, no ${DATA_ENV}, no ./data/human_assembly) — **real set skipped**"
         )),
     }
     let elapsed = started.elapsed().as_secs_f64();

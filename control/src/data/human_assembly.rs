@@ -183,17 +183,14 @@ pub fn load(dir: &Path, frame_rate_hz: f64) -> Result<HumanAssemblySet, DataErro
     Ok(set)
 }
 
-/// Where a checkout finds the set without being told: `<repo>/../shared/data/human_assembly`
-/// (a clone next to the shared data), then `<repo>/../../shared/data/human_assembly` (a git
-/// worktree one level deeper). Returns the first that is a directory.
+/// Where the repository ships the set (MIT, with its LICENSE and README beside it), relative
+/// to the repository root.
+pub const SHIPPED_DIR: &str = "data/human_assembly";
+
+/// Where a checkout finds the set without being told: [`SHIPPED_DIR`] under `repo_root`, when
+/// it is a directory.
 pub fn find_near(repo_root: &Path) -> Option<PathBuf> {
-    [
-        "../shared/data/human_assembly",
-        "../../shared/data/human_assembly",
-    ]
-    .iter()
-    .map(|rel| repo_root.join(rel))
-    .find(|p| p.is_dir())
+    Some(repo_root.join(SHIPPED_DIR)).filter(|p| p.is_dir())
 }
 
 fn number_after(p: &Path, prefix: &str) -> Option<u32> {
