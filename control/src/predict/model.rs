@@ -50,6 +50,9 @@ pub fn build_model(
         || models.nn.inputs() != n_in
         || models.nn.outputs() != n_out
         || models.normaliser.offset.len() != n_in
+        || models.normaliser.scale.len() != n_in
+        || models.normaliser.out_offset.len() != n_out
+        || models.normaliser.out_scale.len() != n_out
     {
         return Err(PredictError::Mismatch(
             "weight shapes do not match N and M".into(),
@@ -57,7 +60,11 @@ pub fn build_model(
     }
     let m = cfg.future;
     Ok(match kind {
-        PredictorKind::NoPrediction => Box::new(NoPrediction { m }),
+        PredictorKind::NoPrediction => Box::new(NoPrediction {
+            m,
+            out_offset: models.normaliser.out_offset.clone(),
+            out_scale: models.normaliser.out_scale.clone(),
+        }),
         PredictorKind::LinearSgd => Box::new(FixedLinear {
             model: models.linear.clone(),
         }),
@@ -67,13 +74,13 @@ pub fn build_model(
         }),
         PredictorKind::LinearRls => Box::new(AdaptiveLinear {
             rls: rls_from(models.linear.weights.clone(), &cfg.linear_rls),
-            stats: ErrorEma::new(m, cfg.uncertainty_forgetting),
+            stats: ErrorEma::new(m, cfg.uncertainty_forgetting, &models.normaliser.out_scale),
         }),
         PredictorKind::SemiAdaptive => Box::new(SemiAdaptive {
             rls: rls_from(models.nn.w.clone(), &cfg.nn_rls),
             h: vec![0.0; models.nn.hidden() + 1],
             net: models.nn.clone(),
-            stats: ErrorEma::new(m, cfg.uncertainty_forgetting),
+            stats: ErrorEma::new(m, cfg.uncertainty_forgetting, &models.normaliser.out_scale),
         }),
     })
 }
@@ -85,29 +92,38 @@ fn rls_from(w0: nalgebra::DMatrix<f64>, c: &RlsConfig) -> RlsPaa {
 /// Exponentially weighted mean of the squared Euclidean a-priori error per horizon step,
 /// bias-corrected: `std_dev[i] = sqrt(Σ β^j ‖e_i‖² / Σ β^j)`. This is the a-priori error
 /// statistic of the RLS filter (the realised error of the prediction made `M` steps earlier with
-/// the parameters of that moment), not the MSEE recursion of notes §4.5.
+/// the parameters of that moment), not the MSEE recursion of notes §4.5. The models adapt in
+/// the normaliser's output space, so each error coordinate is scaled back to metres first.
 #[derive(Debug, Clone)]
 struct ErrorEma {
     m: usize,
     beta: f64,
     weighted: [f64; MAX_HORIZON],
     weight: f64,
+    /// Output scale per coordinate (normalised error → metres).
+    scale: [f64; 3 * MAX_HORIZON],
 }
 
 impl ErrorEma {
-    fn new(m: usize, beta: f64) -> Self {
+    fn new(m: usize, beta: f64, out_scale: &[f64]) -> Self {
+        let mut scale = [1.0; 3 * MAX_HORIZON];
+        for (s, v) in scale.iter_mut().zip(out_scale) {
+            *s = *v;
+        }
         ErrorEma {
             m,
             beta,
             weighted: [0.0; MAX_HORIZON],
             weight: 0.0,
+            scale,
         }
     }
 
     fn push(&mut self, e: &[f64]) {
         for i in 0..self.m {
-            let sq =
-                e[3 * i] * e[3 * i] + e[3 * i + 1] * e[3 * i + 1] + e[3 * i + 2] * e[3 * i + 2];
+            let sq: f64 = (3 * i..3 * i + 3)
+                .map(|j| (e[j] * self.scale[j]).powi(2))
+                .sum();
             self.weighted[i] = self.beta * self.weighted[i] + sq;
         }
         self.weight = self.beta * self.weight + 1.0;
@@ -124,9 +140,13 @@ impl ErrorEma {
     }
 }
 
+/// "The wrist stays where it is". It writes its output in the normaliser's output space like
+/// every model, so the shared de-normalisation gives back `p_s(k)` exactly.
 #[derive(Debug)]
 struct NoPrediction {
     m: usize,
+    out_offset: Vec<f64>,
+    out_scale: Vec<f64>,
 }
 
 impl MotionModel for NoPrediction {
@@ -138,7 +158,10 @@ impl MotionModel for NoPrediction {
     }
     fn predict(&mut self, _: &[f64], current: Vector3<f64>, out: &mut [f64]) {
         for i in 0..self.m {
-            out[3 * i..3 * i + 3].copy_from_slice(current.as_slice());
+            for ax in 0..3 {
+                let j = 3 * i + ax;
+                out[j] = (current[ax] - self.out_offset[j]) / self.out_scale[j];
+            }
         }
     }
     fn uncertainty(&self, _: &mut [f64]) -> bool {

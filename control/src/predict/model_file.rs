@@ -4,7 +4,8 @@
 //! { "format": "serocs-predict-models", "version": 1,
 //!   "config": { PredictConfig: N, M, sample_period, SGD and RLS settings, ... },
 //!   "architecture": { "past": 3, "future": 3, "regressor": 10, "hidden": 40, "outputs": 9 },
-//!   "normaliser": { "mode": "None" | "Standardise", "offset": [10], "scale": [10] },
+//!   "normaliser": { "mode": "None" | "Standardise", "offset": [10], "scale": [10],
+//!                   "out_offset": [9], "out_scale": [9] },
 //!   "linear": { "rows": 9, "cols": 10, "data": [row-major θᵀ] },
 //!   "nn": { "u": { "rows": 40, "cols": 11, ... }, "w": { "rows": 9, "cols": 41, ... } },
 //!   "provenance": { "sources": [...], "subjects": [...], "trajectories": 120, "windows": 20000 } }
@@ -123,6 +124,12 @@ struct NormaliserFile {
     mode: NormalisationMode,
     offset: Vec<f64>,
     scale: Vec<f64>,
+    /// Output normalisation; absent in files written before it existed (identity then, which
+    /// is what those models were trained with).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    out_offset: Option<Vec<f64>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    out_scale: Option<Vec<f64>>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -167,6 +174,8 @@ impl TrainedModels {
                 mode: self.normaliser.mode,
                 offset: self.normaliser.offset.clone(),
                 scale: self.normaliser.scale.clone(),
+                out_offset: Some(self.normaliser.out_offset.clone()),
+                out_scale: Some(self.normaliser.out_scale.clone()),
             },
             linear: Matrix::from(&self.linear.weights),
             nn: NetFile {
@@ -228,8 +237,21 @@ impl TrainedModels {
                 a.regressor
             )));
         }
-        if n.scale.iter().any(|s| !(s.is_finite() && *s > 0.0))
-            || n.offset.iter().any(|o| !o.is_finite())
+        let out_offset = n.out_offset.clone().unwrap_or(vec![0.0; a.outputs]);
+        let out_scale = n.out_scale.clone().unwrap_or(vec![1.0; a.outputs]);
+        if out_offset.len() != a.outputs || out_scale.len() != a.outputs {
+            return Err(shape(format!(
+                "normaliser has {}/{} output values, needs {}",
+                out_offset.len(),
+                out_scale.len(),
+                a.outputs
+            )));
+        }
+        if n.scale
+            .iter()
+            .chain(&out_scale)
+            .any(|s| !(s.is_finite() && *s > 0.0))
+            || n.offset.iter().chain(&out_offset).any(|o| !o.is_finite())
         {
             return Err(shape("normaliser scale must be finite and > 0".into()));
         }
@@ -239,6 +261,8 @@ impl TrainedModels {
                 mode: n.mode,
                 offset: n.offset.clone(),
                 scale: n.scale.clone(),
+                out_offset,
+                out_scale,
             },
             linear: LinearModel { weights: linear },
             nn: Mlp { u, w },

@@ -123,6 +123,7 @@ impl OnlinePredictor {
                 .regressor(self.cfg.future, &mut self.reg[..n_in]);
             self.trained.normaliser.apply(&mut self.reg[..n_in]);
             self.history.realised_future(&mut self.fut[..n_out]);
+            self.trained.normaliser.apply_output(&mut self.fut[..n_out]);
             adapted = self.model.adapt(&self.reg[..n_in], &self.fut[..n_out]);
             if adapted {
                 self.counters.adaptations += 1;
@@ -135,6 +136,9 @@ impl OnlinePredictor {
         self.trained.normaliser.apply(&mut self.reg[..n_in]);
         self.model
             .predict(&self.reg[..n_in], p, &mut self.out[..n_out]);
+        self.trained
+            .normaliser
+            .restore_output(&mut self.out[..n_out]);
         let mut pred = Prediction::empty(self.cfg.future);
         pred.t = t;
         for i in 0..self.cfg.future {

@@ -28,7 +28,7 @@ fn constant_velocity() -> DMatrix<f64> {
 fn models_with(linear: DMatrix<f64>, nn: Mlp) -> TrainedModels {
     TrainedModels {
         config: cfg(),
-        normaliser: Normaliser::identity(10),
+        normaliser: Normaliser::identity(10, 9),
         linear: LinearModel { weights: linear },
         nn,
         provenance: Provenance {
@@ -449,4 +449,123 @@ fn training_windows_split_at_gaps_and_bad_samples() {
     assert_eq!(set.input(0)[0], 0.0);
     assert!((set.input(0)[3] - 0.02).abs() < 1e-12);
     assert!((set.target(0)[0] - 0.12).abs() < 1e-12);
+}
+
+/// Affine least squares `y ≈ A x + b` on raw rows (the oracle of the standardised model, which
+/// has no bias term but sees centred inputs and outputs).
+fn affine_least_squares(set: &TrainingSet) -> DMatrix<f64> {
+    let (n, n_in, n_out) = (set.len(), set.input_len(), set.output_len());
+    let x = DMatrix::from_fn(
+        n,
+        n_in + 1,
+        |i, j| {
+            if j < n_in { set.input(i)[j] } else { 1.0 }
+        },
+    );
+    let y = DMatrix::from_fn(n, n_out, |i, j| set.target(i)[j]);
+    let sol = x.clone().svd(true, true).solve(&y, 1e-12).unwrap();
+    sol.transpose() // n_out × (n_in + 1)
+}
+
+#[test]
+fn the_standardised_linear_model_equals_least_squares() {
+    // Regressors far from the origin with unequal spreads (as wrist positions in base_link
+    // are), an action label, targets an affine map of them plus noise.
+    use rand::{Rng, SeedableRng};
+    let mut r = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let a_true = DMatrix::from_fn(9, 10, |_, _| r.random_range(-0.5..0.5));
+    let b_true: Vec<f64> = (0..9).map(|_| r.random_range(0.2..0.8)).collect();
+    let (mut xs, mut ys) = (Vec::new(), Vec::new());
+    for _ in 0..300 {
+        let mut x: Vec<f64> = (0..9)
+            .map(|j| 0.6 + 0.1 * j as f64 + r.random_range(-0.05..0.05) * (1 + j % 3) as f64)
+            .collect();
+        x.push(f64::from(r.random_range(0..4u32)));
+        let y = &a_true * nalgebra::DVector::from_column_slice(&x);
+        xs.extend(&x);
+        ys.extend(
+            y.iter()
+                .zip(&b_true)
+                .map(|(v, b)| v + b + r.random_range(-1e-3..1e-3)),
+        );
+    }
+    let raw = TrainingSet::from_rows(10, 9, xs, ys);
+    let norm = Normaliser::fit(&raw, NormalisationMode::Standardise);
+    let mut set = raw.clone();
+    set.normalise(&norm);
+    // Full-batch gradient descent on well-conditioned (standardised) features converges to
+    // the least-squares solution.
+    let sgd = SgdConfig {
+        learning_rate: 0.2,
+        epochs: 3000,
+        batch_size: set.len(),
+        seed: 1,
+    };
+    let lm = LinearModel::train(&set, &sgd, &mut |_| {}).unwrap();
+    let ls = affine_least_squares(&raw);
+    let mut worst: f64 = 0.0;
+    for i in 0..raw.len() {
+        let mut x = raw.input(i).to_vec();
+        norm.apply(&mut x);
+        let mut out = vec![0.0; 9];
+        lm.predict(&x, &mut out);
+        norm.restore_output(&mut out);
+        for (k, o) in out.iter().enumerate() {
+            let oracle: f64 =
+                (0..10).map(|j| ls[(k, j)] * raw.input(i)[j]).sum::<f64>() + ls[(k, 10)];
+            worst = worst.max((o - oracle).abs());
+        }
+    }
+    assert!(
+        worst < 1e-6,
+        "standardised model vs least squares: {worst:e}"
+    );
+}
+
+#[test]
+fn standardisation_keeps_every_model_in_metres() {
+    // Trained with and without standardisation, each model predicts the training motions
+    // about equally well; inputs-only standardisation was 0.9 m off for the linear model.
+    let data = small_training_data();
+    let mean_error = |mode: NormalisationMode, kind: PredictorKind| {
+        let mut c = cfg();
+        c.normalisation = mode;
+        c.linear_sgd.epochs = 20;
+        c.nn_sgd.epochs = 20;
+        let models = train(&data, &c, &mut |_| {}).unwrap();
+        let mut p = OnlinePredictor::new(kind, &models, &c).unwrap();
+        let (mut sum, mut n) = (0.0, 0);
+        for tr in &data {
+            p.reset();
+            let s = &tr.samples;
+            for (k, sample) in s.iter().enumerate() {
+                p.observe(sample.t, sample.wrist, sample.action);
+                if let (Some(pred), Some(next)) = (p.prediction(), s.get(k + 1)) {
+                    sum += (pred.points[0] - next.wrist).norm();
+                    n += 1;
+                }
+            }
+        }
+        sum / n as f64
+    };
+    for kind in [
+        PredictorKind::NoPrediction,
+        PredictorKind::LinearSgd,
+        PredictorKind::LinearRls,
+        PredictorKind::NeuralNet,
+        PredictorKind::SemiAdaptive,
+    ] {
+        let plain = mean_error(NormalisationMode::None, kind);
+        let standard = mean_error(NormalisationMode::Standardise, kind);
+        assert!(
+            standard < 0.05 && standard < 2.0 * plain + 0.005,
+            "{kind}: standardised {standard:.4} m vs plain {plain:.4} m"
+        );
+        if kind == PredictorKind::NoPrediction {
+            assert!(
+                (standard - plain).abs() < 1e-12,
+                "no prediction is untouched"
+            );
+        }
+    }
 }

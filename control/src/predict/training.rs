@@ -102,10 +102,13 @@ impl TrainingSet {
         }
     }
 
-    /// Applies a normaliser to every regressor in place.
+    /// Applies a normaliser to every regressor and every target in place.
     pub fn normalise(&mut self, norm: &Normaliser) {
         for row in self.inputs.chunks_mut(self.n_in) {
             norm.apply(row);
+        }
+        for row in self.targets.chunks_mut(self.n_out) {
+            norm.apply_output(row);
         }
     }
 }
@@ -142,55 +145,55 @@ pub(crate) fn segments<'a>(
     out
 }
 
-/// Feature-wise affine map `x ← (x − offset) / scale` of the regressor `[x*; a]`.
+/// Feature-wise affine maps of the regressor `[x*; a]` and of the output `x(k+1)`:
+/// `x ← (x − offset) / scale` for each. The models are trained and adapted in the normalised
+/// space and their predictions mapped back to metres ([`Normaliser::restore_output`]).
+///
+/// Both sides are needed: the models of eqs. 2 and 5 have no bias term, so a model fed
+/// centred inputs can only produce centred outputs; normalising the inputs alone (as an
+/// earlier version did) left the linear model unable to reach the workspace and made it
+/// predict about 0.9 m off.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Normaliser {
     /// Mode it was fitted with.
     pub mode: NormalisationMode,
-    /// Per-feature offset.
+    /// Per-feature offset of the regressor.
     pub offset: Vec<f64>,
-    /// Per-feature scale (> 0).
+    /// Per-feature scale of the regressor (> 0).
     pub scale: Vec<f64>,
+    /// Per-coordinate offset of the output (3M).
+    pub out_offset: Vec<f64>,
+    /// Per-coordinate scale of the output (> 0).
+    pub out_scale: Vec<f64>,
 }
 
 impl Normaliser {
-    /// The identity on `len` features.
-    pub fn identity(len: usize) -> Self {
+    /// The identity on `n_in` regressor features and `n_out` outputs.
+    pub fn identity(n_in: usize, n_out: usize) -> Self {
         Normaliser {
             mode: NormalisationMode::None,
-            offset: vec![0.0; len],
-            scale: vec![1.0; len],
+            offset: vec![0.0; n_in],
+            scale: vec![1.0; n_in],
+            out_offset: vec![0.0; n_out],
+            out_scale: vec![1.0; n_out],
         }
     }
 
-    /// Fits the mode on a raw training set (z-score: mean and standard deviation per feature;
-    /// a constant feature keeps scale 1).
+    /// Fits the mode on a raw training set (z-score: mean and standard deviation per feature
+    /// and per output coordinate; a constant one keeps scale 1).
     pub fn fit(set: &TrainingSet, mode: NormalisationMode) -> Self {
-        let len = set.input_len();
+        let (n_in, n_out) = (set.input_len(), set.output_len());
         match mode {
-            NormalisationMode::None => Self::identity(len),
+            NormalisationMode::None => Self::identity(n_in, n_out),
             NormalisationMode::Standardise => {
-                let n = set.len().max(1) as f64;
-                let mut mean = vec![0.0; len];
-                for i in 0..set.len() {
-                    for (m, x) in mean.iter_mut().zip(set.input(i)) {
-                        *m += x / n;
-                    }
-                }
-                let mut var = vec![0.0; len];
-                for i in 0..set.len() {
-                    for ((v, x), m) in var.iter_mut().zip(set.input(i)).zip(&mean) {
-                        *v += (x - m).powi(2) / n;
-                    }
-                }
-                let scale = var
-                    .iter()
-                    .map(|v| if v.sqrt() > 1e-9 { v.sqrt() } else { 1.0 })
-                    .collect();
+                let (offset, scale) = z_score(set.len(), n_in, |i| set.input(i));
+                let (out_offset, out_scale) = z_score(set.len(), n_out, |i| set.target(i));
                 Normaliser {
                     mode,
-                    offset: mean,
+                    offset,
                     scale,
+                    out_offset,
+                    out_scale,
                 }
             }
         }
@@ -202,6 +205,43 @@ impl Normaliser {
             *v = (*v - o) / s;
         }
     }
+
+    /// Normalises one output (a realised future, before a model adapts on it) in place.
+    pub fn apply_output(&self, y: &mut [f64]) {
+        for ((v, o), s) in y.iter_mut().zip(&self.out_offset).zip(&self.out_scale) {
+            *v = (*v - o) / s;
+        }
+    }
+
+    /// Maps a normalised output (a model's prediction) back to metres in place.
+    pub fn restore_output(&self, y: &mut [f64]) {
+        for ((v, o), s) in y.iter_mut().zip(&self.out_offset).zip(&self.out_scale) {
+            *v = *v * s + o;
+        }
+    }
+}
+
+/// Mean and standard deviation of each of `len` columns over `n` rows (scale 1 for a
+/// constant column).
+fn z_score<'a>(n: usize, len: usize, row: impl Fn(usize) -> &'a [f64]) -> (Vec<f64>, Vec<f64>) {
+    let count = n.max(1) as f64;
+    let mut mean = vec![0.0; len];
+    for i in 0..n {
+        for (m, x) in mean.iter_mut().zip(row(i)) {
+            *m += x / count;
+        }
+    }
+    let mut var = vec![0.0; len];
+    for i in 0..n {
+        for ((v, x), m) in var.iter_mut().zip(row(i)).zip(&mean) {
+            *v += (x - m).powi(2) / count;
+        }
+    }
+    let scale = var
+        .iter()
+        .map(|v| if v.sqrt() > 1e-9 { v.sqrt() } else { 1.0 })
+        .collect();
+    (mean, scale)
 }
 
 /// Which model a progress report is about.
