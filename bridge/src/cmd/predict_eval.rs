@@ -13,7 +13,8 @@ use serocs_bridge::report::markdown::table;
 use serocs_bridge::report::plot::{BandSeries, Labels, error_band_svg, spans_of};
 use serocs_control::data::{self, Trajectory, human_assembly, synthetic};
 use serocs_control::predict::{
-    ErrorStats, PredictConfig, PredictorKind, TrainedModels, TrialResult, evaluate_set, train,
+    COVERAGE_K, Coverage, ErrorStats, PredictConfig, PredictorKind, TrainedModels, TrialResult,
+    evaluate_set, train,
 };
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -188,7 +189,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // 2. human_assembly, subject-wise, both ways.
     match human_assembly_dir(&args) {
         Some(dir) if dir.is_dir() => {
-            let dir = std::fs::canonicalize(&dir).unwrap_or(dir);
+            // Shown as given (relative to where serocs runs when found by default): a report
+            // names no path of the machine that wrote it.
+            let dir = dir.strip_prefix(".").map(Path::to_path_buf).unwrap_or(dir);
             let set = human_assembly::load(&dir, args.common.frame_rate)?;
             let cfg = args.common.config(1.0 / args.common.frame_rate)?;
             let mut subjects: Vec<String> = set.trajectories.iter().map(|t| t.subject.clone()).collect();
@@ -243,6 +246,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             s.title, s.train_desc, s.test_desc
         );
         print!("{}", results_table(s));
+        if let Some(t) = coverage_table(s) {
+            print!("  uncertainty coverage (true position within k·σ of the prediction):\n{t}");
+        }
         for line in hypothesis(s) {
             println!("  {line}");
         }
@@ -293,6 +299,34 @@ fn results_table(s: &Study) -> String {
         ],
         &rows,
     )
+}
+
+/// Coverage per model that reports an uncertainty, or `None` when none does.
+fn coverage_table(s: &Study) -> Option<String> {
+    let rows: Vec<Vec<String>> = s
+        .results
+        .iter()
+        .filter_map(|(k, trials, _)| {
+            let mut c = Coverage::new();
+            for t in trials {
+                c.merge(&t.coverage);
+            }
+            (c.points > 0).then(|| {
+                let mut row = vec![format!("`{k}`")];
+                row.extend(
+                    (0..COVERAGE_K.len()).map(|i| format!("{:.3}", c.fraction(i).unwrap_or(0.0))),
+                );
+                row.push(c.points.to_string());
+                row
+            })
+        })
+        .collect();
+    (!rows.is_empty()).then(|| {
+        table(
+            &["model", "within 1σ", "within 2σ", "within 3σ", "points"],
+            &rows,
+        )
+    })
 }
 
 fn verdict(holds: bool) -> &'static str {
@@ -392,6 +426,16 @@ fn write_report(
         let _ = writeln!(md, "## {}\n", s.title);
         let _ = writeln!(md, "- train: {}\n- test: {}\n", s.train_desc, s.test_desc);
         md.push_str(&results_table(s));
+        if let Some(t) = coverage_table(s) {
+            md.push_str(
+                "\nUncertainty coverage: the fraction of predicted points whose true position lies \
+                 within k·σ of the prediction (σ is the model's own per-step estimate of the RMS \
+                 error norm, the one the safety margin uses). Were the error an isotropic 3-D \
+                 Gaussian, the fractions would be 0.61 / 0.99 / 1.00; lower values mean σ is \
+                 optimistic:\n\n",
+            );
+            md.push_str(&t);
+        }
         md.push('\n');
         for line in hypothesis(s) {
             let _ = writeln!(md, "- {line}");

@@ -1,7 +1,7 @@
 //! Offline evaluation of a predictor on recorded trials: the per-trial error series of Fig. 4
 //! and the pooled statistics of Table I.
 
-use super::metric::{ErrorStats, prediction_error};
+use super::metric::{Coverage, ErrorStats, prediction_error};
 use super::online::OnlinePredictor;
 use super::training::TrainedModels;
 use super::{PredictConfig, PredictError, Prediction, PredictorKind};
@@ -20,6 +20,8 @@ pub struct TrialResult {
     /// Statistics of the per-step error `e(k)` (metres), one value per prediction whose whole
     /// future was observed without a gap.
     pub errors: ErrorStats,
+    /// How often the truth lay within the predicted `k·σ` (models with an uncertainty).
+    pub coverage: Coverage,
 }
 
 /// Runs a fresh [`OnlinePredictor`] (offline-trained state) over every sample of `traj` and
@@ -45,6 +47,7 @@ pub fn evaluate_trial(
     }
     let m = cfg.future;
     let mut errors = ErrorStats::new();
+    let mut coverage = Coverage::new();
     let mut truth = Vec::with_capacity(m);
     for i in 0..rows.len().saturating_sub(m) {
         let Some(pred) = rows[i].2 else { continue };
@@ -56,12 +59,14 @@ pub fn evaluate_trial(
         if let Some(e) = prediction_error(&pred, &truth) {
             errors.push(e);
         }
+        coverage.push(&pred, &truth);
     }
     Ok(TrialResult {
         subject: traj.subject.clone(),
         trial: traj.trial,
         motion: traj.motion,
         errors,
+        coverage,
     })
 }
 

@@ -21,6 +21,61 @@ pub fn prediction_error(pred: &Prediction, truth: &[Vector3<f64>]) -> Option<f64
     )
 }
 
+/// Multiples `k` of the predicted σ at which [`Coverage`] counts.
+pub const COVERAGE_K: [f64; 3] = [1.0, 2.0, 3.0];
+
+/// How often the true future position lies inside the predicted `k·σ` sphere, for each `k` of
+/// [`COVERAGE_K`]: the check that a predictor's uncertainty (the σ the safety controller's
+/// margin is built from) means what it says. Only predictions that carry an uncertainty count.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Coverage {
+    /// Predicted points scored (each horizon step of each prediction is one).
+    pub points: u64,
+    /// Of those, how many lay within `k·σ` of the truth, per `k`.
+    pub within: [u64; COVERAGE_K.len()],
+}
+
+impl Coverage {
+    /// Empty counts.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Scores the first `min(pred.horizon, truth.len())` steps of a prediction that has an
+    /// uncertainty (`has_uncertainty` and a finite σ ≥ 0 per step); others are skipped.
+    pub fn push(&mut self, pred: &Prediction, truth: &[Vector3<f64>]) {
+        if !pred.has_uncertainty {
+            return;
+        }
+        let n = pred.horizon.min(truth.len());
+        for ((p, q), sigma) in pred.points[..n].iter().zip(truth).zip(&pred.std_dev[..n]) {
+            if !(sigma.is_finite() && *sigma >= 0.0) {
+                continue;
+            }
+            let d = (p - q).norm();
+            self.points += 1;
+            for (w, k) in self.within.iter_mut().zip(COVERAGE_K) {
+                if d <= k * sigma {
+                    *w += 1;
+                }
+            }
+        }
+    }
+
+    /// Adds another count.
+    pub fn merge(&mut self, o: &Coverage) {
+        self.points += o.points;
+        for (a, b) in self.within.iter_mut().zip(o.within) {
+            *a += b;
+        }
+    }
+
+    /// The fraction within `COVERAGE_K[i]·σ`; `None` when nothing was scored.
+    pub fn fraction(&self, i: usize) -> Option<f64> {
+        (self.points > 0).then(|| self.within[i] as f64 / self.points as f64)
+    }
+}
+
 /// Running mean and (population) variance by Welford's algorithm; mergeable.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct ErrorStats {
@@ -106,5 +161,32 @@ mod tests {
         assert_eq!(a.count(), 5);
         assert!((a.mean() - 4.0).abs() < 1e-12);
         assert!((a.variance() - 10.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn coverage_counts_points_inside_each_sigma_sphere() {
+        let mut p = Prediction::empty(3);
+        p.points[0] = Vector3::new(0.5, 0.0, 0.0); // 0.5σ off
+        p.points[1] = Vector3::new(0.0, 1.5, 0.0); // 1.5σ off
+        p.points[2] = Vector3::new(0.0, 0.0, 2.5); // 2.5σ off
+        p.std_dev[..3].copy_from_slice(&[1.0, 1.0, 1.0]);
+        let truth = [Vector3::zeros(); 3];
+        let mut c = Coverage::new();
+        c.push(&p, &truth);
+        assert_eq!(c.points, 0, "no uncertainty: not scored");
+        p.has_uncertainty = true;
+        c.push(&p, &truth);
+        assert_eq!((c.points, c.within), (3, [1, 2, 3]));
+        let mut d = Coverage::new();
+        p.std_dev[0] = f64::NAN;
+        d.push(&p, &truth[..2]);
+        assert_eq!(
+            (d.points, d.within),
+            (1, [0, 1, 1]),
+            "NaN σ and missing truth skipped"
+        );
+        c.merge(&d);
+        assert_eq!(c.fraction(1), Some(0.75));
+        assert_eq!(Coverage::new().fraction(0), None);
     }
 }

@@ -35,7 +35,7 @@ mod window;
 
 pub use evaluate::{TrialResult, evaluate_set, evaluate_trial};
 pub use linear::LinearModel;
-pub use metric::{ErrorStats, prediction_error};
+pub use metric::{COVERAGE_K, Coverage, ErrorStats, prediction_error};
 pub use model::{MotionModel, build_model};
 pub use model_file::{MODEL_FILE_FORMAT, MODEL_FILE_VERSION, ModelFileError, Provenance};
 pub use nn::Mlp;
