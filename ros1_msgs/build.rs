@@ -1,6 +1,6 @@
 //! Generates the Rust message types of this crate from the vendored `.msg` files under
-//! `msg/<package>/<Type>.msg`, with md5sums and full definitions computed by the genmsg
-//! algorithm (see `build/genmsg.rs`).
+//! `msg/<package>/<Type>.msg` (and the services of `msg/<package>/<Type>.srv`), with md5sums
+//! and full definitions computed by the genmsg algorithm (see `build/genmsg.rs`).
 
 #[path = "build/genmsg.rs"]
 #[allow(dead_code, unreachable_pub)]
@@ -16,6 +16,7 @@ fn main() {
     println!("cargo:rerun-if-changed=msg");
     println!("cargo:rerun-if-changed=build/genmsg.rs");
     let mut registry = genmsg::Registry::new();
+    let mut services = Vec::new();
     let mut packages: Vec<_> = std::fs::read_dir(&root)
         .expect("msg/ exists")
         .map(|e| e.expect("readable msg/").path())
@@ -27,17 +28,28 @@ fn main() {
         let mut files: Vec<_> = std::fs::read_dir(&pkg_dir)
             .expect("package dir readable")
             .map(|e| e.expect("readable").path())
-            .filter(|p| p.extension().is_some_and(|x| x == "msg"))
+            .filter(|p| p.extension().is_some_and(|x| x == "msg" || x == "srv"))
             .collect();
         files.sort();
         for file in files {
             let name = file.file_stem().unwrap().to_string_lossy().to_string();
-            let text = std::fs::read_to_string(&file).expect(".msg is UTF-8");
-            let spec = genmsg::parse(&package, &name, &text).unwrap_or_else(|e| panic!("{e}"));
-            registry.insert(spec.full_name(), spec);
+            let text = std::fs::read_to_string(&file)
+                .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+            if file.extension().is_some_and(|x| x == "srv") {
+                let srv =
+                    genmsg::parse_srv(&package, &name, &text).unwrap_or_else(|e| panic!("{e}"));
+                registry.insert(srv.request.full_name(), srv.request.clone());
+                registry.insert(srv.response.full_name(), srv.response.clone());
+                services.push(srv);
+            } else {
+                let spec =
+                    genmsg::parse(&package, &name, &text).unwrap_or_else(|e| panic!("{e}"));
+                registry.insert(spec.full_name(), spec);
+            }
         }
     }
-    let code = genmsg::generate(&registry, &md5::md5_hex).unwrap_or_else(|e| panic!("{e}"));
+    let code = genmsg::generate(&registry, &services, &md5::md5_hex)
+        .unwrap_or_else(|e| panic!("{e}"));
     let out = Path::new(&std::env::var("OUT_DIR").unwrap()).join("messages.rs");
     std::fs::write(out, code).expect("OUT_DIR writable");
 }

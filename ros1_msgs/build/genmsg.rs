@@ -1,6 +1,8 @@
 //! The genmsg algorithm (ros/genmsg `msg_loader.py` and `gentools.py`) re-implemented for the
 //! build script: parse `.msg` text, resolve types, compute the md5 text / md5sum and the full
-//! `message_definition`, and emit Rust types with ROS 1 serialisation.
+//! `message_definition`, and emit Rust types with ROS 1 serialisation. Services (`.srv`,
+//! genmsg `load_srv_from_string`) become a `<Name>Request` and a `<Name>Response` message
+//! plus a marker type carrying the service md5sum.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -178,6 +180,57 @@ pub fn parse(package: &str, name: &str, text: &str) -> Result<Spec, String> {
     })
 }
 
+/// A parsed service: its request and response as messages named `<Name>Request` and
+/// `<Name>Response` (as genpy names them).
+#[derive(Debug, Clone)]
+pub struct SrvSpec {
+    pub package: String,
+    pub name: String,
+    pub request: Spec,
+    pub response: Spec,
+}
+
+/// Parses `.srv` text the way genmsg's `load_srv_from_string` does: lines before the first
+/// line starting with `---` (comments stripped) are the request, the rest the response, each
+/// raw line followed by `\n` (so the texts, hence the full definitions, match genpy's).
+pub fn parse_srv(package: &str, name: &str, text: &str) -> Result<SrvSpec, String> {
+    let (mut request, mut response) = (String::new(), String::new());
+    let mut in_response = false;
+    for line in text.split('\n') {
+        if strip_comment(line).starts_with("---") {
+            in_response = true;
+            continue;
+        }
+        let accum = if in_response {
+            &mut response
+        } else {
+            &mut request
+        };
+        accum.push_str(line);
+        accum.push('\n');
+    }
+    if !in_response {
+        return Err(format!("{package}/{name}.srv: no '---' between request and response"));
+    }
+    Ok(SrvSpec {
+        package: package.to_string(),
+        name: name.to_string(),
+        request: parse(package, &format!("{name}Request"), &request)?,
+        response: parse(package, &format!("{name}Response"), &response)?,
+    })
+}
+
+/// genmsg `compute_md5` of a service: the md5 of the request's md5 text followed by the
+/// response's.
+pub fn srv_md5sum(
+    registry: &Registry,
+    srv: &SrvSpec,
+    md5: &dyn Fn(&[u8]) -> String,
+) -> Result<String, String> {
+    let text = md5_text(registry, &srv.request, md5)? + &md5_text(registry, &srv.response, md5)?;
+    Ok(md5(text.as_bytes()))
+}
+
 /// All specs, by full name.
 pub type Registry = BTreeMap<String, Spec>;
 
@@ -302,8 +355,12 @@ fn rust_const_value(c: &Constant) -> (String, String) {
     }
 }
 
-/// Emits the Rust code of every spec in `registry`, one module per package.
-pub fn generate(registry: &Registry, md5: &dyn Fn(&[u8]) -> String) -> Result<String, String> {
+/// Emits the Rust code of every spec in `registry` and every service, one module per package.
+pub fn generate(
+    registry: &Registry,
+    services: &[SrvSpec],
+    md5: &dyn Fn(&[u8]) -> String,
+) -> Result<String, String> {
     let mut packages: BTreeMap<&str, Vec<&Spec>> = BTreeMap::new();
     for spec in registry.values() {
         packages.entry(&spec.package).or_default().push(spec);
@@ -312,15 +369,44 @@ pub fn generate(registry: &Registry, md5: &dyn Fn(&[u8]) -> String) -> Result<St
     for (pkg, specs) in packages {
         let _ = writeln!(
             out,
-            "/// Messages of the ROS 1 package `{pkg}`, generated from its `.msg` files."
+            "/// Messages of the ROS 1 package `{pkg}`, generated from its `.msg` and `.srv` files."
         );
         let _ = writeln!(out, "pub mod {pkg} {{");
         for spec in specs {
             emit_spec(&mut out, registry, spec, md5)?;
         }
+        for srv in services.iter().filter(|s| s.package == pkg) {
+            emit_srv(&mut out, registry, srv, md5)?;
+        }
         let _ = writeln!(out, "}}");
     }
     Ok(out)
+}
+
+fn emit_srv(
+    out: &mut String,
+    registry: &Registry,
+    srv: &SrvSpec,
+    md5: &dyn Fn(&[u8]) -> String,
+) -> Result<(), String> {
+    let full = format!("{}/{}", srv.package, srv.name);
+    let _ = writeln!(
+        out,
+        "    /// ROS 1 service `{full}` (generated from `msg/{full}.srv`)."
+    );
+    let _ = writeln!(out, "    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]");
+    let _ = writeln!(out, "    pub struct {};", srv.name);
+    let _ = writeln!(out, "    impl crate::RosService for {} {{", srv.name);
+    let _ = writeln!(out, "        const TYPE: &'static str = {full:?};");
+    let _ = writeln!(
+        out,
+        "        const MD5SUM: &'static str = {:?};",
+        srv_md5sum(registry, srv, md5)?
+    );
+    let _ = writeln!(out, "        type Request = {};", srv.request.name);
+    let _ = writeln!(out, "        type Response = {};", srv.response.name);
+    let _ = writeln!(out, "    }}");
+    Ok(())
 }
 
 fn emit_spec(

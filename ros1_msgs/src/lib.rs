@@ -5,8 +5,10 @@
 //! build script parses it with the genmsg algorithm and generates, per type, a Rust struct with
 //! ROS 1 serialisation ([`Wire`]) and its [`RosMessage`] constants: the type name, the md5sum and
 //! the full `message_definition` that `rosbag` and rospy subscribers read from the connection
-//! header. Only standard types are used, so stock tools decode serocs' topics with no serocs
-//! package installed.
+//! header. Services (`msg/<package>/<Type>.srv`, e.g. `std_srvs/Trigger`) give a request and a
+//! response message and a [`RosService`] marker with the service md5sum. Only standard types
+//! are used, so stock tools decode serocs' topics and call its services with no serocs package
+//! installed.
 //!
 //! Decoding takes hostile input: every length is checked against the bytes that remain, so a
 //! forged count can neither panic nor allocate more than the frame holds.
@@ -40,6 +42,20 @@ pub trait RosMessage: Wire + Clone + Default + Send + Sync + 'static {
         reader.finish()?;
         Ok(message)
     }
+}
+
+/// A ROS 1 service type (`.srv`): its identity in the service connection header and its
+/// request and response messages (`<Name>Request` / `<Name>Response`, as genpy names them).
+pub trait RosService: Send + Sync + 'static {
+    /// `package/Type`, as in the `type` connection-header field of a service.
+    const TYPE: &'static str;
+    /// The genmsg service md5sum (md5 of the request's then the response's md5 text), as in
+    /// the `md5sum` field a client sends.
+    const MD5SUM: &'static str;
+    /// The request message.
+    type Request: RosMessage;
+    /// The response message.
+    type Response: RosMessage;
 }
 
 #[allow(clippy::all)]

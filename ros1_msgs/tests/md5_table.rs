@@ -2,8 +2,8 @@
 //! (computed from Debian's genpy classes) and against RFC 1321.
 
 use serocs_ros1_msgs::{
-    RosMessage, diagnostic_msgs, geometry_msgs, md5_hex, rosgraph_msgs, sensor_msgs, std_msgs,
-    tf2_msgs, visualization_msgs,
+    RosMessage, RosService, diagnostic_msgs, geometry_msgs, md5_hex, rosgraph_msgs, sensor_msgs,
+    std_msgs, std_srvs, tf2_msgs, visualization_msgs,
 };
 
 #[test]
@@ -104,4 +104,32 @@ fn constants_are_generated() {
     assert_eq!(visualization_msgs::Marker::DELETEALL, 3);
     assert_eq!(rosgraph_msgs::Log::WARN, 4);
     assert_eq!(diagnostic_msgs::DiagnosticStatus::STALE, 3);
+}
+
+#[test]
+fn service_md5sums_and_definitions_match_the_genpy_table() {
+    // std_srvs/Trigger: the service md5 is the md5 of the request's md5 text (empty) then the
+    // response's, so it equals the response's own md5sum; the request is the empty message.
+    assert_eq!(std_srvs::Trigger::TYPE, "std_srvs/Trigger");
+    assert_eq!(std_srvs::Trigger::MD5SUM, "937c9679a518e3a18d831e57125ea522");
+    check::<std_srvs::TriggerRequest>(
+        "std_srvs/TriggerRequest",
+        "d41d8cd98f00b204e9800998ecf8427e",
+    );
+    check::<std_srvs::TriggerResponse>(
+        "std_srvs/TriggerResponse",
+        "937c9679a518e3a18d831e57125ea522",
+    );
+    // genpy's `_full_text`: the raw lines after `---`, each with its newline, then one more.
+    assert_eq!(std_srvs::TriggerRequest::DEFINITION, "");
+    assert_eq!(
+        std_srvs::TriggerResponse::DEFINITION,
+        "bool success   # indicate successful run of triggered service\n\
+         string message # informational, e.g. for error messages\n\n"
+    );
+    let reply = std_srvs::TriggerResponse {
+        success: true,
+        message: "ok".into(),
+    };
+    assert_eq!(reply.to_bytes(), [1, 2, 0, 0, 0, b'o', b'k']);
 }

@@ -1,5 +1,6 @@
 //! Every message type of serocs-ros1-msgs against Debian's genpy classes: the md5sum and the
-//! full `message_definition` must be byte-identical (rosbag and rospy compare them).
+//! full `message_definition` must be byte-identical (rosbag and rospy compare them); for a
+//! service (std_srvs/Trigger) the service md5sum that `rosservice call` sends.
 
 mod ros1_support;
 
@@ -32,6 +33,10 @@ fn types() -> Vec<(&'static str, &'static str, &'static str)> {
         t::<diagnostic_msgs::KeyValue>(),
         t::<rosgraph_msgs::Log>(),
         t::<rosgraph_msgs::Clock>(),
+        t::<std_srvs::TriggerRequest>(),
+        t::<std_srvs::TriggerResponse>(),
+        // A service has no message_definition of its own: the script prints "" for it.
+        (std_srvs::Trigger::TYPE, std_srvs::Trigger::MD5SUM, ""),
     ]
 }
 
