@@ -42,14 +42,17 @@ fn main() {
                 registry.insert(srv.response.full_name(), srv.response.clone());
                 services.push(srv);
             } else {
-                let spec =
-                    genmsg::parse(&package, &name, &text).unwrap_or_else(|e| panic!("{e}"));
+                let spec = genmsg::parse(&package, &name, &text).unwrap_or_else(|e| panic!("{e}"));
                 registry.insert(spec.full_name(), spec);
             }
         }
     }
-    let code = genmsg::generate(&registry, &services, &md5::md5_hex)
-        .unwrap_or_else(|e| panic!("{e}"));
-    let out = Path::new(&std::env::var("OUT_DIR").unwrap()).join("messages.rs");
-    std::fs::write(out, code).expect("OUT_DIR writable");
+    let code =
+        genmsg::generate(&registry, &services, &md5::md5_hex).unwrap_or_else(|e| panic!("{e}"));
+    // A new file renamed over the old one, never a write into it: a target directory seeded
+    // by hard links (cp -al) shares the old file's inode with other checkouts.
+    let dir = Path::new(&std::env::var("OUT_DIR").unwrap()).to_path_buf();
+    let tmp = dir.join("messages.rs.tmp");
+    std::fs::write(&tmp, code).expect("OUT_DIR writable");
+    std::fs::rename(&tmp, dir.join("messages.rs")).expect("OUT_DIR writable");
 }

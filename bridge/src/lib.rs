@@ -15,6 +15,7 @@ pub mod fanuc;
 pub mod human_feed;
 pub mod lcm;
 pub mod log_limit;
+pub mod operator;
 pub mod planner_thread;
 pub mod queue;
 pub mod record;

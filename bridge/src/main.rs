@@ -37,13 +37,25 @@ enum Command {
 const USAGE_ERROR: u8 = 2;
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .init();
+    // The terminal follows RUST_LOG; `/rosout` gets INFO and above whatever RUST_LOG says
+    // (a lab's rqt_console is not the terminal), once `serocs run`'s node forwards it.
+    {
+        use tracing_subscriber::Layer as _;
+        use tracing_subscriber::layer::SubscriberExt as _;
+        use tracing_subscriber::util::SubscriberInitExt as _;
+        let terminal = tracing_subscriber::fmt::layer()
+            .with_writer(std::io::stderr)
+            .with_filter(
+                tracing_subscriber::EnvFilter::try_from_default_env()
+                    .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+            );
+        let rosout = serocs_bridge::ros1::rosout::RosoutLayer
+            .with_filter(tracing_subscriber::filter::LevelFilter::INFO);
+        tracing_subscriber::registry()
+            .with(terminal)
+            .with(rosout)
+            .init();
+    }
     // Bad numbers are refused here, while parsing (cmd::arg), with exit code 2.
     let cli = Cli::parse();
     let result = match cli.command {

@@ -210,7 +210,9 @@ pub fn parse_srv(package: &str, name: &str, text: &str) -> Result<SrvSpec, Strin
         accum.push('\n');
     }
     if !in_response {
-        return Err(format!("{package}/{name}.srv: no '---' between request and response"));
+        return Err(format!(
+            "{package}/{name}.srv: no '---' between request and response"
+        ));
     }
     Ok(SrvSpec {
         package: package.to_string(),
@@ -394,7 +396,10 @@ fn emit_srv(
         out,
         "    /// ROS 1 service `{full}` (generated from `msg/{full}.srv`)."
     );
-    let _ = writeln!(out, "    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]");
+    let _ = writeln!(
+        out,
+        "    #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]"
+    );
     let _ = writeln!(out, "    pub struct {};", srv.name);
     let _ = writeln!(out, "    impl crate::RosService for {} {{", srv.name);
     let _ = writeln!(out, "        const TYPE: &'static str = {full:?};");

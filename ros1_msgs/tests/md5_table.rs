@@ -111,7 +111,10 @@ fn service_md5sums_and_definitions_match_the_genpy_table() {
     // std_srvs/Trigger: the service md5 is the md5 of the request's md5 text (empty) then the
     // response's, so it equals the response's own md5sum; the request is the empty message.
     assert_eq!(std_srvs::Trigger::TYPE, "std_srvs/Trigger");
-    assert_eq!(std_srvs::Trigger::MD5SUM, "937c9679a518e3a18d831e57125ea522");
+    assert_eq!(
+        std_srvs::Trigger::MD5SUM,
+        "937c9679a518e3a18d831e57125ea522"
+    );
     check::<std_srvs::TriggerRequest>(
         "std_srvs/TriggerRequest",
         "d41d8cd98f00b204e9800998ecf8427e",

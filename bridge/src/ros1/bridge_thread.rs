@@ -64,6 +64,11 @@ pub struct Ros1BridgeConfig {
     pub wrist_frame: String,
     /// Capacity of the telemetry and human queues.
     pub queue: usize,
+    /// Forward serocs' log (INFO and above) to `/rosout` ([`super::rosout`]).
+    pub rosout: bool,
+    /// Where the operator services `~stop`, `~resume`, `~reset_fault` hand their commands
+    /// (none: not advertised).
+    pub operator: Option<crate::operator::OperatorDesk>,
 }
 
 impl Ros1BridgeConfig {
@@ -79,6 +84,8 @@ impl Ros1BridgeConfig {
             action_topic: super::human_input::ACTION_TOPIC.into(),
             wrist_frame: "base_link".into(),
             queue: 8,
+            operator: None,
+            rosout: false,
         }
     }
 }
@@ -86,6 +93,7 @@ impl Ros1BridgeConfig {
 /// The running bridge thread and its node.
 pub struct Ros1Bridge {
     node: Arc<Node>,
+    rosout: Option<super::rosout::RosoutForwarder>,
     telemetry: DropOldest<TelemetryFrame>,
     human: DropOldest<HumanSample>,
     stop: Arc<AtomicBool>,
@@ -104,6 +112,9 @@ impl Ros1Bridge {
         let node = Arc::new(Node::start(cfg.node.clone())?);
         if let Some(urdf) = &cfg.robot_description {
             node.set_param_if_absent("robot_description", Value::str(urdf))?;
+        }
+        if let Some(desk) = &cfg.operator {
+            super::operator_services::advertise(&node, desk)?;
         }
         let mut publisher =
             TelemetryPublisher::new(&node, cfg.telemetry.clone(), &cfg.static_frames)?;
@@ -147,8 +158,14 @@ impl Ros1Bridge {
                     }
                 })?
         };
+        let rosout = if cfg.rosout {
+            Some(super::rosout::RosoutForwarder::start(Arc::clone(&node))?)
+        } else {
+            None
+        };
         Ok(Self {
             node,
+            rosout,
             telemetry,
             human,
             stop,
@@ -177,6 +194,8 @@ impl Ros1Bridge {
     }
 
     fn stop_thread(&mut self) {
+        // The log of the stop itself still goes out while the node is up.
+        self.rosout.take();
         self.stop.store(true, Ordering::Relaxed);
         if let Some(t) = self.thread.take() {
             let _ = t.join();

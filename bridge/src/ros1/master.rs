@@ -81,6 +81,34 @@ impl MasterClient {
         .map(drop)
     }
 
+    /// `registerService`: `service_api` is our `rosrpc://host:port`.
+    pub fn register_service(&self, service: &str, service_api: &str) -> Result<(), RpcError> {
+        self.call(
+            "registerService",
+            vec![
+                Value::str(service),
+                Value::str(service_api),
+                Value::str(&self.caller_api),
+            ],
+        )
+        .map(drop)
+    }
+
+    /// `unregisterService`.
+    pub fn unregister_service(&self, service: &str, service_api: &str) -> Result<(), RpcError> {
+        self.call(
+            "unregisterService",
+            vec![Value::str(service), Value::str(service_api)],
+        )
+        .map(drop)
+    }
+
+    /// `lookupService`: the `rosrpc://` URI of a service's provider.
+    pub fn lookup_service(&self, service: &str) -> Result<String, RpcError> {
+        let v = self.call("lookupService", vec![Value::str(service)])?;
+        Ok(v.as_str().unwrap_or_default().to_string())
+    }
+
     /// `lookupNode`: a node's XML-RPC URI.
     pub fn lookup_node(&self, node: &str) -> Result<String, RpcError> {
         let v = self.call("lookupNode", vec![Value::str(node)])?;

@@ -1,11 +1,12 @@
 //! A roscpp-compatible ROS 1 node, written for serocs (notes/ros1.md): the master and
 //! parameter client, the whole slave XML-RPC API the introspection tools call, TCPROS
 //! publishing with latching and per-connection drop-oldest queues, TCPROS subscribing with
-//! `publisherUpdate` reconciliation and reconnection, names and remapping, `/rosout`.
+//! `publisherUpdate` reconciliation and reconnection, TCPROS services, names and remapping,
+//! `/rosout`.
 //!
 //! Layers: [`xmlrpc`], [`http`] and [`header`] are pure codecs over bytes; [`names`] is pure;
-//! [`rpc`], [`master`], [`slave`], [`publisher`], [`subscriber`] and [`node`] are the thin
-//! std-socket transport, one thread per connection, every queue bounded.
+//! [`rpc`], [`master`], [`slave`], [`publisher`], [`subscriber`], [`service`] and [`node`] are
+//! the thin std-socket transport, one thread per connection, every queue bounded.
 //!
 //! ```no_run
 //! use serocs_bridge::ros1::{Node, NodeOptions, msgs::sensor_msgs::JointState};
@@ -22,9 +23,12 @@ pub mod human_input;
 pub mod master;
 pub mod names;
 pub mod node;
+pub mod operator_services;
 pub mod publisher;
 pub mod robot_frames;
+pub mod rosout;
 pub mod rpc;
+pub mod service;
 pub mod slave;
 pub mod subscriber;
 pub mod telemetry;
@@ -32,7 +36,7 @@ pub mod tf;
 pub mod xmlrpc;
 
 pub use bridge_thread::{HumanSample, Ros1Bridge, Ros1BridgeConfig, TelemetryFrame};
-pub use node::{Node, NodeError, NodeOptions};
+pub use node::{Node, NodeError, NodeOptions, ShutdownRequest};
 pub use publisher::{Publisher, PublisherStats};
 pub use serocs_ros1_msgs as msgs;
 pub use subscriber::{Subscriber, SubscriberStats};

@@ -5,16 +5,22 @@
 //! [`MASTER_RETRY`], registers every topic once it answers (and again when its pid changes,
 //! i.e. it restarted), and [`Node::master_connected`] reports the state. Publishing and the
 //! control loop go on regardless.
+//!
+//! Services ([`Node::advertise_service`]) share the TCPROS port, as in roscpp: a connection
+//! header with a `service` field goes to [`service::serve`], at most
+//! [`service::MAX_SERVICE_CONNECTIONS`] at once; they are registered with the master as
+//! `rosrpc://host:port` on the same path as the topics (again after a master restart).
 
 use super::header::Header;
 use super::master::MasterClient;
 use super::names::{self, NameError, Names};
 use super::publisher::{self, PubTopic, Publisher};
+use super::service::{self, SrvEntry};
 use super::slave;
 use super::subscriber::{LinkContext, SubTopic, Subscriber};
 use super::xmlrpc::Value;
 use crate::sync::lock;
-use serocs_ros1_msgs::{RosMessage, Time, rosgraph_msgs, std_msgs};
+use serocs_ros1_msgs::{RosMessage, RosService, Time, rosgraph_msgs, std_msgs};
 use std::collections::BTreeMap;
 use std::marker::PhantomData;
 use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
@@ -110,6 +116,15 @@ impl NodeOptions {
     }
 }
 
+/// A shutdown asked for over the slave API (`shutdown(caller_id, msg)`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShutdownRequest {
+    /// The caller's id (`/rosnode` for `rosnode kill`, `/master` for a name clash).
+    pub caller: String,
+    /// The reason it gave.
+    pub reason: String,
+}
+
 /// Why a node could not start or an operation was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
@@ -148,9 +163,13 @@ pub(crate) struct Inner {
     options: NodeOptions,
     pubs: Mutex<BTreeMap<String, Arc<PubTopic>>>,
     subs: Mutex<BTreeMap<String, Arc<SubTopic>>>,
+    services: Mutex<BTreeMap<String, Arc<SrvEntry>>>,
+    service_connections: AtomicUsize,
     params: Mutex<Vec<PendingParam>>,
     stop: Arc<AtomicBool>,
     shutdown_requested: AtomicBool,
+    /// Who asked for the shutdown over XML-RPC, and why (`rosnode kill`: "user request").
+    shutdown_by: Mutex<Option<ShutdownRequest>>,
     master_up: AtomicBool,
     next_id: Arc<AtomicU32>,
     wake: (Mutex<bool>, std::sync::Condvar),
@@ -169,6 +188,21 @@ impl Inner {
     pub(crate) fn subscription(&self, topic: &str) -> Option<Arc<SubTopic>> {
         lock(&self.subs).get(topic).cloned()
     }
+    pub(crate) fn services(&self) -> Vec<Arc<SrvEntry>> {
+        lock(&self.services).values().cloned().collect()
+    }
+    pub(crate) fn service(&self, name: &str) -> Option<Arc<SrvEntry>> {
+        lock(&self.services).get(name).cloned()
+    }
+    /// The `rosrpc://host:port` URI of our services (the TCPROS port).
+    pub(crate) fn rosrpc_uri(&self) -> String {
+        let host = if self.host.contains(':') {
+            format!("[{}]", self.host)
+        } else {
+            self.host.clone()
+        };
+        format!("rosrpc://{host}:{}", self.tcpros_port)
+    }
     pub(crate) fn link_context(&self) -> LinkContext {
         LinkContext {
             caller_id: self.names.node_name().to_string(),
@@ -179,7 +213,11 @@ impl Inner {
     pub(crate) fn stopped(&self) -> bool {
         self.stop.load(Ordering::Relaxed)
     }
-    pub(crate) fn request_shutdown(&self) {
+    pub(crate) fn request_shutdown(&self, caller: &str, reason: &str) {
+        lock(&self.shutdown_by).get_or_insert_with(|| ShutdownRequest {
+            caller: caller.to_string(),
+            reason: reason.to_string(),
+        });
         self.shutdown_requested.store(true, Ordering::Relaxed);
         self.wake_registrar();
     }
@@ -219,6 +257,9 @@ impl Inner {
             for t in self.subscriptions() {
                 t.registered.store(false, Ordering::Relaxed);
             }
+            for s in self.services() {
+                s.registered.store(false, Ordering::Relaxed);
+            }
             *last_pid = Some(pid);
         }
         if !self.master_up.swap(true, Ordering::Relaxed) {
@@ -240,6 +281,14 @@ impl Inner {
                         t.reconcile(&uris, &self.link_context());
                     }
                     Err(e) => tracing::warn!(topic = %t.name, "registerSubscriber: {e}"),
+                }
+            }
+        }
+        for s in self.services() {
+            if !s.registered.load(Ordering::Relaxed) {
+                match self.master.register_service(&s.name, &self.rosrpc_uri()) {
+                    Ok(()) => s.registered.store(true, Ordering::Relaxed),
+                    Err(e) => tracing::warn!(service = %s.name, "registerService: {e}"),
                 }
             }
         }
@@ -275,6 +324,11 @@ impl Inner {
         for t in self.subscriptions() {
             if t.registered.swap(false, Ordering::Relaxed) {
                 let _ = self.master.unregister_subscriber(&t.name);
+            }
+        }
+        for s in self.services() {
+            if s.registered.swap(false, Ordering::Relaxed) {
+                let _ = self.master.unregister_service(&s.name, &self.rosrpc_uri());
             }
         }
     }
@@ -339,8 +393,32 @@ fn serve_tcpros(stream: TcpStream, inner: &Inner) -> std::io::Result<()> {
         );
         Header::new([("error", text)]).write_to(&mut &stream)
     };
-    if header.get("service").is_some() {
-        return refuse("this node offers no services".into());
+    if let Some(name) = header.get("service") {
+        let Some(entry) = inner.service(name) else {
+            return refuse(format!(
+                "no service [{name}] provided by {}",
+                inner.names.node_name()
+            ));
+        };
+        if inner.service_connections.fetch_add(1, Ordering::Relaxed)
+            >= service::MAX_SERVICE_CONNECTIONS
+        {
+            inner.service_connections.fetch_sub(1, Ordering::Relaxed);
+            return refuse(format!(
+                "too many connections to the services of {} (at most {})",
+                inner.names.node_name(),
+                service::MAX_SERVICE_CONNECTIONS
+            ));
+        }
+        let result = service::serve(
+            &stream,
+            &header,
+            &entry,
+            inner.names.node_name(),
+            &inner.stop,
+        );
+        inner.service_connections.fetch_sub(1, Ordering::Relaxed);
+        return result;
     }
     let topic_name = header.get("topic").unwrap_or("");
     let Some(topic) = inner.publication(topic_name) else {
@@ -433,9 +511,12 @@ impl Node {
             options: options.clone(),
             pubs: Mutex::new(BTreeMap::new()),
             subs: Mutex::new(BTreeMap::new()),
+            services: Mutex::new(BTreeMap::new()),
+            service_connections: AtomicUsize::new(0),
             params: Mutex::new(Vec::new()),
             stop: Arc::new(AtomicBool::new(false)),
             shutdown_requested: AtomicBool::new(false),
+            shutdown_by: Mutex::new(None),
             master_up: AtomicBool::new(false),
             next_id: Arc::new(AtomicU32::new(1)),
             wake: (Mutex::new(false), std::sync::Condvar::new()),
@@ -541,6 +622,30 @@ impl Node {
         })
     }
 
+    /// Advertises the service `name` (resolved and remapped; `~stop` is `/<node>/stop`) of type
+    /// `S`: registered with the master now or as soon as it appears, and again after it
+    /// restarts. `handler` runs on the calling client's connection thread (it may block
+    /// briefly, e.g. waiting for the control loop); an `Err` text reaches the client as the
+    /// service error (`rosservice call` prints it). Advertising a name again replaces its
+    /// handler.
+    pub fn advertise_service<S: RosService>(
+        &self,
+        name: &str,
+        handler: impl Fn(S::Request) -> Result<S::Response, String> + Send + Sync + 'static,
+    ) -> Result<(), NodeError> {
+        let name = self.inner.names.resolve(name)?;
+        let entry = Arc::new(SrvEntry::new::<S>(name.clone(), handler));
+        lock(&self.inner.services).insert(name, entry);
+        self.inner.wake_registrar();
+        Ok(())
+    }
+
+    /// Calls answered so far by the service `name` (resolved), `None` when not advertised.
+    pub fn service_calls(&self, name: &str) -> Option<usize> {
+        let name = self.inner.names.resolve(name).ok()?;
+        self.inner.service(&name).map(|s| s.calls())
+    }
+
     /// Sets a parameter now if the master is up, else as soon as it appears.
     pub fn set_param(&self, key: &str, value: Value) -> Result<(), NodeError> {
         self.queue_param(key, value, false)
@@ -606,7 +711,8 @@ impl Node {
         self.inner.master_up.load(Ordering::Relaxed)
     }
 
-    /// Whether every advertised and subscribed topic is registered with the master.
+    /// Whether every advertised and subscribed topic and every service is registered with
+    /// the master.
     pub fn registered(&self) -> bool {
         self.master_connected()
             && self
@@ -619,12 +725,24 @@ impl Node {
                 .subscriptions()
                 .iter()
                 .all(|t| t.registered.load(Ordering::Relaxed))
+            && self
+                .inner
+                .services()
+                .iter()
+                .all(|s| s.registered.load(Ordering::Relaxed))
     }
 
     /// Whether the master or a tool (`rosnode kill`) asked this node to shut down; the
     /// registrations are already withdrawn then, and the program should exit.
     pub fn shutdown_requested(&self) -> bool {
         self.inner.shutdown_requested.load(Ordering::Relaxed)
+    }
+
+    /// Who asked for the shutdown over the slave API and why (`rosnode kill`: caller
+    /// `/rosnode`, reason "user request"; a master replacing us under the same name), once
+    /// asked.
+    pub fn shutdown_request(&self) -> Option<ShutdownRequest> {
+        lock(&self.inner.shutdown_by).clone()
     }
 
     /// Wall-clock ROS time.
@@ -640,6 +758,18 @@ impl Node {
 
     /// Publishes a log line on `/rosout` (levels: [`rosgraph_msgs::Log::INFO`] etc.).
     pub fn log(&self, level: i8, text: &str) {
+        self.log_record(&super::rosout::LogRecord {
+            level,
+            msg: text.to_string(),
+            file: String::new(),
+            function: String::new(),
+            line: 0,
+        });
+    }
+
+    /// Publishes a log record on `/rosout` with its call site ([`super::rosout`] forwards
+    /// serocs' `tracing` events through here).
+    pub fn log_record(&self, record: &super::rosout::LogRecord) {
         let Some(rosout) = &self.rosout else { return };
         let topics = self
             .inner
@@ -653,12 +783,12 @@ impl Node {
                 stamp: self.now(),
                 frame_id: String::new(),
             },
-            level,
+            level: record.level,
             name: self.name().to_string(),
-            msg: text.to_string(),
-            file: String::new(),
-            function: String::new(),
-            line: 0,
+            msg: record.msg.clone(),
+            file: record.file.clone(),
+            function: record.function.clone(),
+            line: record.line,
             topics,
         });
     }

@@ -120,7 +120,7 @@ pub(crate) fn dispatch(inner: &Inner, call: &MethodCall) -> String {
                 caller = s(0).unwrap_or(""),
                 "shutdown requested over XML-RPC: {why}"
             );
-            inner.request_shutdown();
+            inner.request_shutdown(s(0).unwrap_or(""), why);
             reply(1, "shutdown", Value::Int(0))
         }
         other => return xmlrpc::encode_fault(-1, &format!("{other}: unknown method name")),

@@ -34,6 +34,7 @@ use serocs_bridge::config::RunConfig;
 use serocs_bridge::drill::{Capabilities, Drill, DrillTargets, Injection};
 use serocs_bridge::fanuc::motion_link::JointCommand;
 use serocs_bridge::fanuc::session_view::session_view;
+use serocs_bridge::operator::OperatorDesk;
 use serocs_bridge::planner_thread::PlannerThread;
 use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
@@ -164,7 +165,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let (sim, client) = setup::controller(&cfg, &workcell)?;
     let joint_names: Vec<String> = model.joint_names().to_vec();
     let lcm = setup::lcm(&cfg, &joint_names)?;
-    let ros = setup::ros(&cfg, &args.ros_args, &model, &robot.urdf);
+    // Operator commands (ROS services, LCM command channel) reach the loop through the desk.
+    let desk = OperatorDesk::new();
+    let ros = setup::ros(&cfg, &args.ros_args, &model, &robot.urdf, &desk);
     let recorder = if cfg.record.enabled {
         Some(
             serocs_bridge::record_session::SessionRecorder::start(
@@ -248,6 +251,20 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     loop {
         let tick = ticker.wait_next_or(|| client.state_seq() != seen_seq);
         let t = tick.scheduled + tick.jitter;
+        // `rosnode kill` / the master's `shutdown` end the run like Ctrl-C.
+        if !shutdown.is_requested()
+            && let Some(request) = ros
+                .as_ref()
+                .filter(|r| r.node().shutdown_requested())
+                .and_then(|r| r.node().shutdown_request())
+        {
+            tracing::warn!(
+                caller = %request.caller,
+                "ROS shutdown requested ({}): stopping the robot and ending the run",
+                request.reason
+            );
+            shutdown.trigger(ShutdownReason::Requested);
+        }
         if shutdown.is_requested() || (duration > 0.0 && t >= duration) {
             break;
         }
@@ -305,6 +322,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         if cfg.lcm.enabled && lcm.as_ref().is_none_or(|l| l.is_down()) {
             external |= fault::LCM_DOWN;
         }
+        // At most one operator command per tick; its answer goes back below.
+        let operator = desk.take();
         let out = session.tick(&SessionInput {
             now: t,
             trigger,
@@ -318,8 +337,11 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             },
             external_faults: external,
             truth_min_distance: None,
-            operator: None,
+            operator: operator.map(|o| o.command),
         });
+        if let (Some(taken), Some(reply)) = (operator, out.operator_reply) {
+            desk.answer(taken, reply);
+        }
 
         // The session's decisions, carried out.
         if out.clear_link_fault {

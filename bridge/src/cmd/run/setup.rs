@@ -190,13 +190,14 @@ pub(super) fn human_feed(cfg: &RunConfig, ros: Option<&Ros1Bridge>) -> anyhow::R
 }
 
 /// The ROS 1 node, when enabled and it starts ([`RunConfig::ros_settings`]: the ROS
-/// command-line arguments, then the environment, then `[ros]`); a failure is a warning:
-/// control goes on.
+/// command-line arguments, then the environment, then `[ros]`), serving the operator
+/// services through `desk`; a failure is a warning: control goes on.
 pub(super) fn ros(
     cfg: &RunConfig,
     ros_args: &[String],
     model: &RobotModel,
     robot_description: &str,
+    desk: &serocs_bridge::operator::OperatorDesk,
 ) -> Option<Ros1Bridge> {
     use serocs_bridge::ros1::bridge_thread::Ros1BridgeConfig;
     let settings = cfg.ros_settings(ros_args, |k| std::env::var(k).ok())?;
@@ -207,6 +208,8 @@ pub(super) fn ros(
     bc.robot_description = Some(robot_description.to_string());
     bc.wrist_topic = settings.wrist_topic;
     bc.wrist_frame = settings.wrist_frame;
+    bc.operator = Some(desk.clone());
+    bc.rosout = true;
     match Ros1Bridge::start(bc) {
         Ok(b) => Some(b),
         Err(e) => {
