@@ -701,6 +701,11 @@ impl Node {
         &self.xmlrpc_uri
     }
 
+    /// The `rosrpc://host:port` URI of this node's services (its TCPROS port).
+    pub fn rosrpc_uri(&self) -> String {
+        self.inner.rosrpc_uri()
+    }
+
     /// The master's URI this node talks to (after `ROS_MASTER_URI` and `__master:=`).
     pub fn master_uri(&self) -> &str {
         &self.inner.master.uri
