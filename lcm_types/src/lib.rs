@@ -64,4 +64,9 @@ pub const ALL_TYPES: &[(&str, u64)] = &[
         serocs::HumanInput::TYPE_NAME,
         serocs::HumanInput::FINGERPRINT,
     ),
+    (serocs::Command::TYPE_NAME, serocs::Command::FINGERPRINT),
+    (
+        serocs::CommandReply::TYPE_NAME,
+        serocs::CommandReply::FINGERPRINT,
+    ),
 ];

@@ -26,6 +26,11 @@ fn base_hashes() -> BTreeMap<&'static str, u64> {
         (Faults::TYPE_NAME, Faults::BASE_HASH),
         (LinkHealth::TYPE_NAME, LinkHealth::BASE_HASH),
         (HumanInput::TYPE_NAME, HumanInput::BASE_HASH),
+        (
+            serocs_bridge::lcm::types::serocs::Command::TYPE_NAME,
+            serocs_bridge::lcm::types::serocs::Command::BASE_HASH,
+        ),
+        (CommandReply::TYPE_NAME, CommandReply::BASE_HASH),
     ]
     .into_iter()
     .collect()

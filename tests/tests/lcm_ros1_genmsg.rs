@@ -27,6 +27,8 @@ fn types() -> Vec<(&'static str, &'static str, &'static str)> {
         t::<Faults>(),
         t::<LinkHealth>(),
         t::<HumanInput>(),
+        t::<serocs_bridge::lcm::types::serocs::Command>(),
+        t::<CommandReply>(),
     ]
 }
 

@@ -10,11 +10,13 @@
 //! - [`transport`]: UDP multicast sockets set up as liblcm does.
 //! - [`publisher`]: a thread fed by a drop-oldest queue, so publishing never blocks the loop.
 //! - [`subscriber`]: the human input thread.
+//! - [`command`]: the operator's command channel and its replies.
 //! - [`telemetry`]: the mapping between the cell's telemetry record and the messages.
 //! - [`mcap`]: the telemetry in an MCAP recording (ROS 1 form) and back to LCM on replay.
 //!
 //! See `docs/lcm.md` for watching serocs in lcm-spy and recording it with lcm-logger.
 
+pub mod command;
 pub mod eventlog;
 pub mod mcap;
 pub mod packet;
@@ -25,6 +27,7 @@ pub mod telemetry;
 pub mod transport;
 pub mod url;
 
+pub use command::{CommandServer, CommandStats};
 pub use eventlog::{Event, EventLogReader, EventLogWriter};
 pub use publisher::{Batch, LcmPublisher, PublisherConfig, PublisherStats, PublisherStatsHandle};
 pub use subscriber::{HumanInputSubscriber, SubscriberStats};

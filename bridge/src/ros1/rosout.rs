@@ -219,7 +219,7 @@ mod tests {
         assert_eq!(got[0].level, Log::WARN);
         assert_eq!(
             got[0].msg,
-            "shutdown requested: user request caller=\"/rosnode\""
+            "shutdown requested: user request caller=/rosnode"
         );
         assert!(got[0].file.ends_with("rosout.rs"), "{}", got[0].file);
         assert_eq!(got[0].function, module_path!());

@@ -168,6 +168,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // Operator commands (ROS services, LCM command channel) reach the loop through the desk.
     let desk = OperatorDesk::new();
     let ros = setup::ros(&cfg, &args.ros_args, &model, &robot.urdf, &desk);
+    let lcm_commands = setup::lcm_commands(&cfg, &desk)?;
     let recorder = if cfg.record.enabled {
         Some(
             serocs_bridge::record_session::SessionRecorder::start(
@@ -414,6 +415,12 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     if let Some(l) = lcm {
         let s = l.shutdown()?;
         tracing::info!("LCM: {s:?}");
+    }
+    if let Some(c) = lcm_commands {
+        let s = c.stats();
+        if s.malformed + s.unknown + s.send_failed > 0 {
+            tracing::warn!("LCM command channel: {s:?}");
+        }
     }
     if let Some(r) = ros {
         r.shutdown();

@@ -147,6 +147,26 @@ pub(super) fn lcm(
     )
 }
 
+/// The LCM command channel (`SEROCS_COMMAND`, answered on `SEROCS_COMMAND_REPLY`) on the
+/// telemetry's network, when LCM is enabled; a failure to open it is a warning.
+pub(super) fn lcm_commands(
+    cfg: &RunConfig,
+    desk: &serocs_bridge::operator::OperatorDesk,
+) -> anyhow::Result<Option<serocs_bridge::lcm::CommandServer>> {
+    let Some(url) = cfg.lcm_telemetry()? else {
+        return Ok(None);
+    };
+    Ok(
+        match serocs_bridge::lcm::CommandServer::spawn(&url, desk.clone()) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                tracing::warn!("LCM command channel disabled: {e}");
+                None
+            }
+        },
+    )
+}
+
 /// The configured human source ([`RunConfig::human_feed`]). Loading errors name the key
 /// (`human.csv: …`).
 pub(super) fn human_feed(cfg: &RunConfig, ros: Option<&Ros1Bridge>) -> anyhow::Result<HumanFeed> {
