@@ -232,6 +232,19 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         elbow: v(0.0, 0.0, 0.0),
         action: HumanInput::ACTION_UNKNOWN,
     };
+    let command = serocs_bridge::lcm::types::serocs::Command {
+        utime: 1_765_000_000_000_001,
+        request_id: 7,
+        command: "stop".into(),
+        sender: "cell-a console".into(),
+    };
+    let reply = CommandReply {
+        utime: 1_765_000_000_004_000,
+        request_id: 7,
+        command: "stop".into(),
+        accepted: true,
+        message: "stopped: the robot holds until resume".into(),
+    };
     vec![
         ("vec3_t", v(1.0, 2.0, 3.0).encode().unwrap()),
         ("human_observation_t", human.encode().unwrap()),
@@ -245,6 +258,8 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         ("faults_t", faults.encode().unwrap()),
         ("link_health_t", link.encode().unwrap()),
         ("human_input_t", input.encode().unwrap()),
+        ("command_t", command.encode().unwrap()),
+        ("command_reply_t", reply.encode().unwrap()),
     ]
 }
 
@@ -283,6 +298,10 @@ m.points_acked = 1000; m.ack_timeouts = 2; m.points_rejected = 1; m.reconnects =
 out['link_health_t'] = m
 m = human_input_t(); m.utime = 1765000000000000; m.wrist = v(0.8, 0.0, 0.3); m.has_elbow = False
 m.elbow = v(0.0, 0.0, 0.0); m.action = human_input_t.ACTION_UNKNOWN; out['human_input_t'] = m
+m = command_t(); m.utime = 1765000000000001; m.request_id = 7; m.command = "stop"
+m.sender = "cell-a console"; out['command_t'] = m
+m = command_reply_t(); m.utime = 1765000000004000; m.request_id = 7; m.command = "stop"
+m.accepted = True; m.message = "stopped: the robot holds until resume"; out['command_reply_t'] = m
 for k, m in out.items():
     print(k, m.encode().hex())
 "#;
