@@ -112,21 +112,26 @@ fn python_lcm_stops_and_resumes_serocs_run() {
         ),
         "{complaint}"
     );
+    // The session's own words come back (their exact text is the session's to choose).
+    let reply = |id: &str| {
+        lines
+            .iter()
+            .find(|l| l.starts_with(&format!("reply {id} ")))
+            .copied()
+            .unwrap_or_else(|| panic!("no reply {id}: {complaint}"))
+    };
     assert!(
-        lines.contains(&"reply 2 stop True stopped: the robot holds until resume"),
+        reply("2").starts_with("reply 2 stop True stopped"),
         "{complaint}"
     );
-    let reset = lines
-        .iter()
-        .find(|l| l.starts_with("reply 3 "))
-        .unwrap_or_else(|| panic!("{complaint}"));
+    let reset = reply("3");
     assert!(
         reset.starts_with("reply 3 reset_fault False ")
             && reset.len() > "reply 3 reset_fault False ".len(),
         "nothing latched: refused with a message: {complaint}"
     );
     assert!(
-        lines.contains(&"reply 4 resume True resumed: motion restarts from the measured position"),
+        reply("4").starts_with("reply 4 resume True resum"),
         "{complaint}"
     );
     let stops: Vec<&&str> = lines
