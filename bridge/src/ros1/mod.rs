@@ -29,6 +29,7 @@ pub mod slave;
 pub mod subscriber;
 pub mod telemetry;
 pub mod tf;
+pub mod tf_buffer;
 pub mod xmlrpc;
 
 pub use bridge_thread::{HumanSample, Ros1Bridge, Ros1BridgeConfig, TelemetryFrame};
