@@ -145,7 +145,8 @@ pub struct HumanConfig {
     pub source: HumanSource,
     /// ROS topic of the wrist point (source `ros`). Default `/human/right_wrist`.
     pub topic: String,
-    /// Frame the ROS wrist points must be expressed in (others are rejected). Default
+    /// Frame the ROS wrist points are used in: points in another frame are transformed with
+    /// the lab's `/tf` and `/tf_static`, and rejected only when no transform exists. Default
     /// `base_link`.
     pub frame: String,
     /// LCM channel of the tracker's `serocs.human_input_t` (source `lcm`). Default

@@ -7,12 +7,15 @@ use super::human_input::HumanInput;
 use super::node::{Node, NodeError, NodeOptions};
 use super::telemetry::{TelemetryConfig, TelemetryPublisher};
 use super::tf::{FrameTransform, Isometry3, Vector3};
+use super::tf_buffer::TfLimits;
+use super::tf_listener::TfListenerStats;
 use super::xmlrpc::Value;
 use crate::queue::DropOldest;
+use crate::sync::lock;
 use serocs_control::telemetry::Telemetry;
 use serocs_ros1_msgs::Time;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -60,8 +63,11 @@ pub struct Ros1BridgeConfig {
     pub wrist_topic: String,
     /// Action-label input topic (remappable).
     pub action_topic: String,
-    /// The frame the wrist must be expressed in.
+    /// The frame the wrist is used in (points in other frames are transformed into it).
     pub wrist_frame: String,
+    /// Run the TF listener (`/tf`, `/tf_static`) with these bounds, so wrist points in
+    /// other frames are transformed; `None`: such points are rejected.
+    pub tf: Option<TfLimits>,
     /// Capacity of the telemetry and human queues.
     pub queue: usize,
 }
@@ -78,6 +84,7 @@ impl Ros1BridgeConfig {
             wrist_topic: super::human_input::WRIST_TOPIC.into(),
             action_topic: super::human_input::ACTION_TOPIC.into(),
             wrist_frame: "base_link".into(),
+            tf: Some(TfLimits::default()),
             queue: 8,
         }
     }
@@ -88,6 +95,7 @@ pub struct Ros1Bridge {
     node: Arc<Node>,
     telemetry: DropOldest<TelemetryFrame>,
     human: DropOldest<HumanSample>,
+    tf_stats: Arc<Mutex<Option<TfListenerStats>>>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
@@ -109,12 +117,17 @@ impl Ros1Bridge {
             TelemetryPublisher::new(&node, cfg.telemetry.clone(), &cfg.static_frames)?;
         let mut input =
             HumanInput::new(&node, &cfg.wrist_topic, &cfg.action_topic, &cfg.wrist_frame)?;
+        if let Some(limits) = cfg.tf {
+            input.listen_tf(&node, limits)?;
+        }
+        let tf_stats = Arc::new(Mutex::new(input.tf_stats()));
         let telemetry: DropOldest<TelemetryFrame> = DropOldest::new(cfg.queue);
         let human = DropOldest::new(cfg.queue);
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
             let (node, telemetry, human, stop) =
                 (node.clone(), telemetry.clone(), human.clone(), stop.clone());
+            let tf_stats = Arc::clone(&tf_stats);
             let links = cfg.link_frames.clone();
             std::thread::Builder::new()
                 .name("ros1-bridge".into())
@@ -144,6 +157,9 @@ impl Ros1Bridge {
                                 action,
                             });
                         }
+                        if let Some(stats) = input.tf_stats() {
+                            *lock(&tf_stats) = Some(stats);
+                        }
                     }
                 })?
         };
@@ -151,6 +167,7 @@ impl Ros1Bridge {
             node,
             telemetry,
             human,
+            tf_stats,
             stop,
             thread: Some(thread),
         })
@@ -164,6 +181,12 @@ impl Ros1Bridge {
     /// The queue the control loop takes human observations from (`try_pop`).
     pub fn human_receiver(&self) -> DropOldest<HumanSample> {
         self.human.clone()
+    }
+
+    /// Counters of the TF listener as of the bridge thread's last pass (`None` when it does
+    /// not run): transforms stored and refused, points transformed and unresolved.
+    pub fn tf_stats(&self) -> Option<TfListenerStats> {
+        *lock(&self.tf_stats)
     }
 
     /// The node (master state, parameters, extra topics).

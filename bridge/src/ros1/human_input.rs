@@ -2,13 +2,17 @@
 //! `geometry_msgs/PointStamped` and the action label as `std_msgs/Int32`, on topics the lab
 //! remaps (`human/right_wrist:=/skeleton/right_wrist`).
 //!
-//! serocs runs no TF listener, so the wrist must arrive in the configured frame (by default
-//! the robot's `base_link`); a point in another frame, or non-finite, is rejected and counted
+//! The wrist is used in the configured frame (by default the robot's `base_link`). A point in
+//! another frame (a tracker publishing in its `camera_link`) is transformed with the lab's
+//! `/tf` and `/tf_static` at its stamp when the TF listener runs ([`HumanInput::listen_tf`]);
+//! one with no transform to the configured frame, or non-finite, is rejected and counted
 //! rather than silently used in the wrong coordinates.
 
 use super::names::frame_id;
 use super::node::{Node, NodeError};
 use super::subscriber::{Subscriber, SubscriberStats};
+use super::tf_buffer::{LookupError, TfLimits};
+use super::tf_listener::{TfListener, TfListenerStats};
 use nalgebra::Vector3;
 use serocs_ros1_msgs::{Time, geometry_msgs::PointStamped, std_msgs::Int32};
 
@@ -36,6 +40,7 @@ pub struct HumanInput {
     frame: String,
     rejected: u64,
     last_action: Option<u32>,
+    tf: Option<TfListener>,
 }
 
 impl HumanInput {
@@ -52,12 +57,26 @@ impl HumanInput {
             frame: frame_id(frame).to_string(),
             rejected: 0,
             last_action: None,
+            tf: None,
         })
+    }
+
+    /// Subscribes to `/tf` and `/tf_static`, so wrist points in another frame are transformed
+    /// into the configured one instead of being rejected.
+    pub fn listen_tf(&mut self, node: &Node, limits: TfLimits) -> Result<(), NodeError> {
+        self.tf = Some(TfListener::new(node, limits)?);
+        Ok(())
     }
 
     /// The next accepted wrist observation, if any (never blocks).
     pub fn poll_wrist(&mut self) -> Option<WristObservation> {
-        while let Some(msg) = self.wrist.try_recv() {
+        if let Some(tf) = &mut self.tf {
+            tf.poll();
+        }
+        while let Some(mut msg) = self.wrist.try_recv() {
+            if !self.to_frame(&mut msg) {
+                continue;
+            }
             let p = Vector3::new(msg.point.x, msg.point.y, msg.point.z);
             let frame_ok =
                 frame_id(&msg.header.frame_id) == self.frame || msg.header.frame_id.is_empty();
@@ -71,6 +90,52 @@ impl HumanInput {
             tracing::warn!(frame = %msg.header.frame_id, expected = %self.frame, "wrist observation rejected");
         }
         None
+    }
+
+    /// Expresses `msg` in the configured frame through the lab's TF when it is in another
+    /// one; `false` when there is no transform (the point is rejected as `wrong_frame`).
+    fn to_frame(&mut self, msg: &mut PointStamped) -> bool {
+        let source = frame_id(&msg.header.frame_id);
+        if source.is_empty() || source == self.frame {
+            return true;
+        }
+        let p = Vector3::new(msg.point.x, msg.point.y, msg.point.z);
+        let result = match &mut self.tf {
+            Some(tf) => tf.transform_point(&self.frame, source, msg.header.stamp, &p),
+            None => Err(LookupError::UnknownFrame {
+                frame: source.to_string(),
+            }),
+        };
+        match result {
+            Ok(q) => {
+                (msg.point.x, msg.point.y, msg.point.z) = (q.x, q.y, q.z);
+                msg.header.frame_id.clone_from(&self.frame);
+                true
+            }
+            Err(e) => {
+                self.reject_wrong_frame(source, &e);
+                false
+            }
+        }
+    }
+
+    /// Counts a wrist point with no transform to the configured frame (reason `wrong_frame`)
+    /// and says which frame, at most once a second.
+    fn reject_wrong_frame(&mut self, frame: &str, why: &LookupError) {
+        self.rejected += 1;
+        crate::throttled!(
+            WARN,
+            frame,
+            expected = %self.frame,
+            reason = "wrong_frame",
+            "wrist point in frame `{frame}` rejected: no transform to `{}` ({why})",
+            self.frame
+        );
+    }
+
+    /// Counters of the TF listener, when it runs.
+    pub fn tf_stats(&self) -> Option<TfListenerStats> {
+        self.tf.as_ref().map(TfListener::stats)
     }
 
     /// The latest action label received (negative labels are rejected), if any.

@@ -30,6 +30,7 @@ pub mod subscriber;
 pub mod telemetry;
 pub mod tf;
 pub mod tf_buffer;
+pub mod tf_listener;
 pub mod xmlrpc;
 
 pub use bridge_thread::{HumanSample, Ros1Bridge, Ros1BridgeConfig, TelemetryFrame};

@@ -640,7 +640,11 @@ impl TfBuffer {
 /// by slerp along the shorter arc. Never panics (nalgebra's `slerp` does for opposite
 /// quaternions); nearly equal rotations are interpolated linearly and renormalised.
 pub fn interpolate(a: &Isometry3<f64>, b: &Isometry3<f64>, r: f64) -> Isometry3<f64> {
-    let r = if r.is_finite() { r.clamp(0.0, 1.0) } else { 0.0 };
+    let r = if r.is_finite() {
+        r.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let translation = a.translation.vector.lerp(&b.translation.vector, r);
     let qa = a.rotation.coords;
     let mut qb = b.rotation.coords;
@@ -668,7 +672,13 @@ mod tests {
 
     fn ts(parent: &str, child: &str, sec: f64, pose: &Isometry3<f64>) -> TransformStamped {
         let (v, q) = (pose.translation.vector, pose.rotation.coords);
-        raw(parent, child, sec, [v.x, v.y, v.z], [q[0], q[1], q[2], q[3]])
+        raw(
+            parent,
+            child,
+            sec,
+            [v.x, v.y, v.z],
+            [q[0], q[1], q[2], q[3]],
+        )
     }
 
     fn raw(parent: &str, child: &str, sec: f64, v: [f64; 3], q: [f64; 4]) -> TransformStamped {
@@ -779,11 +789,17 @@ mod tests {
         let mut b = TfBuffer::default();
         for k in 0..=10 {
             let t = 100.0 + f64::from(k) * 0.1;
-            b.insert(&ts("world", "a", t, &pose(t - 100.0, 0.0, 0.0, 0.0, 0.0, 0.0)), false)
-                .unwrap();
+            b.insert(
+                &ts("world", "a", t, &pose(t - 100.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+                false,
+            )
+            .unwrap();
             if k <= 5 {
-                b.insert(&ts("a", "b", t, &pose(0.0, t - 100.0, 0.0, 0.0, 0.0, 0.0)), false)
-                    .unwrap();
+                b.insert(
+                    &ts("a", "b", t, &pose(0.0, t - 100.0, 0.0, 0.0, 0.0, 0.0)),
+                    false,
+                )
+                .unwrap();
             }
         }
         // b's newest is 100.5: the chain is evaluated there, not at a's newest (101.0).
@@ -804,11 +820,23 @@ mod tests {
         let cases: [(TransformStamped, RejectReason); 7] = [
             (raw("", "a", 1.0, z, id), RejectReason::EmptyFrameId),
             (raw("a", "/a", 1.0, z, id), RejectReason::SelfTransform),
-            (raw("w", "a", 1.0, [f64::NAN, 0.0, 0.0], id), RejectReason::NonFinite),
-            (raw("w", "a", 1.0, z, [0.0, 0.0, 0.0, f64::INFINITY]), RejectReason::NonFinite),
+            (
+                raw("w", "a", 1.0, [f64::NAN, 0.0, 0.0], id),
+                RejectReason::NonFinite,
+            ),
+            (
+                raw("w", "a", 1.0, z, [0.0, 0.0, 0.0, f64::INFINITY]),
+                RejectReason::NonFinite,
+            ),
             (raw("w", "a", 1.0, z, [0.0; 4]), RejectReason::Denormalized),
-            (raw("w", "a", 1.0, z, [0.0, 0.0, 0.0, 1.2]), RejectReason::Denormalized),
-            (raw("w", "averylongname", 1.0, z, id), RejectReason::NameTooLong),
+            (
+                raw("w", "a", 1.0, z, [0.0, 0.0, 0.0, 1.2]),
+                RejectReason::Denormalized,
+            ),
+            (
+                raw("w", "averylongname", 1.0, z, id),
+                RejectReason::NameTooLong,
+            ),
         ];
         for (t, reason) in &cases {
             let e = b.insert(t, false).unwrap_err();
@@ -875,7 +903,11 @@ mod tests {
         let two = pose(2.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         b.insert(&ts("w", "cam", 1.0, &one), true).unwrap();
         b.insert(&ts("w", "cam", 5.0, &two), false).unwrap();
-        assert!(close(&b.lookup("w", "cam", secs(5.0)).unwrap(), &two, 1e-12));
+        assert!(close(
+            &b.lookup("w", "cam", secs(5.0)).unwrap(),
+            &two,
+            1e-12
+        ));
         // Re-parented: history starts afresh under the new parent.
         b.insert(&ts("w", "v", 1.0, &one), true).unwrap();
         b.insert(&ts("v", "cam", 6.0, &one), false).unwrap();
@@ -883,7 +915,11 @@ mod tests {
             b.lookup("w", "cam", secs(5.0)),
             Err(LookupError::Extrapolation { .. })
         ));
-        assert!(close(&b.lookup("w", "cam", secs(6.0)).unwrap(), &two, 1e-12));
+        assert!(close(
+            &b.lookup("w", "cam", secs(6.0)).unwrap(),
+            &two,
+            1e-12
+        ));
     }
 
     #[test]

@@ -207,6 +207,9 @@ pub(super) fn ros(
     bc.robot_description = Some(robot_description.to_string());
     bc.wrist_topic = settings.wrist_topic;
     bc.wrist_frame = settings.wrist_frame;
+    // The TF listener only serves the ROS wrist: no /tf traffic is decoded for other sources.
+    bc.tf = (cfg.human.source == serocs_bridge::config::HumanSource::Ros)
+        .then(serocs_bridge::ros1::tf_buffer::TfLimits::default);
     match Ros1Bridge::start(bc) {
         Ok(b) => Some(b),
         Err(e) => {
