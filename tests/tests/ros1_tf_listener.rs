@@ -29,7 +29,12 @@ fn bridge(master: &Master) -> Ros1Bridge {
 
 /// The rospy tracker publishing the wrist in `camera_link` at 50 Hz.
 fn tracker(master: &Master) -> Child {
-    let [x, y, z] = WRIST_IN_CAMERA.map(|v| v.to_string());
+    tracker_at(master, WRIST_IN_CAMERA)
+}
+
+/// The rospy tracker publishing `wrist` in `camera_link` at 50 Hz.
+fn tracker_at(master: &Master, wrist: [f64; 3]) -> Child {
+    let [x, y, z] = wrist.map(|v| v.to_string());
     let mut c = master.command(PYTHON);
     c.arg(script("ros1_wrist_pub.py"))
         .args(["/human/right_wrist", "camera_link", &x, &y, &z, "50"])
@@ -230,4 +235,60 @@ fn without_a_transform_points_are_rejected_and_counted_until_one_appears() {
     let sample = sample.unwrap_or_else(|| panic!("no sample once the transform exists: {after:?}"));
     assert_within_1mm(sample.wrist, expected(&pose));
     bridge.shutdown();
+}
+
+#[test]
+fn serocs_run_sees_the_camera_wrist_in_base_link() {
+    use serocs_bridge::ros1::msgs::tf2_msgs::TFMessage;
+    let Some(stp) = serocs_tests::require_peer("/usr/lib/tf2_ros/static_transform_publisher")
+    else {
+        return;
+    };
+    let Some(master) = Master::start() else {
+        return;
+    };
+    let serocs = serocs_tests::serocs_binary();
+    // A wrist 0.9 m in front of the robot, as the camera sees it.
+    let pose = camera_pose();
+    let want = Vector3::new(0.9, 0.3, 0.4);
+    let in_camera = pose.inverse().transform_point(&Point3::from(want)).coords;
+    let mut stp = tf2_static_publisher(&master, &stp, &pose);
+    let mut tracker = tracker_at(&master, [in_camera.x, in_camera.y, in_camera.z]);
+    let mut run = master.command(serocs.to_str().unwrap());
+    run.current_dir(serocs_tests::workspace_root())
+        .args(["run", "--duration", "20", "--quiet"])
+        .args(["--set", "human.source=ros", "--set", "lcm.enabled=false"])
+        .args(["--set", &format!("ros.master_uri={}", master.uri())])
+        .env("RUST_LOG", "warn")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut run = run.spawn().expect("serocs run starts");
+    // serocs publishes the observed wrist as the `human_right_wrist` frame in base_link.
+    let probe = master.node("tf_probe");
+    let tf = probe.subscribe::<TFMessage>("/tf", 64).unwrap();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut seen = None;
+    while seen.is_none() && Instant::now() < deadline {
+        let Some(msg) = tf.recv_timeout(Duration::from_millis(200)) else {
+            continue;
+        };
+        seen = msg
+            .transforms
+            .iter()
+            .find(|t| t.child_frame_id == "human_right_wrist")
+            .map(|t| {
+                assert_eq!(t.header.frame_id, "base_link");
+                let v = &t.transform.translation;
+                Vector3::new(v.x, v.y, v.z)
+            });
+    }
+    terminate(&mut tracker);
+    terminate(&mut stp);
+    terminate(&mut run);
+    let stderr = run
+        .wait_with_output()
+        .map(|o| String::from_utf8_lossy(&o.stderr).into_owned())
+        .unwrap_or_default();
+    let got = seen.unwrap_or_else(|| panic!("no human_right_wrist on /tf; serocs said:\n{stderr}"));
+    assert_within_1mm(got, want);
 }

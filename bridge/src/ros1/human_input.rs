@@ -74,7 +74,7 @@ impl HumanInput {
             tf.poll();
         }
         while let Some(mut msg) = self.wrist.try_recv() {
-            if !self.to_frame(&mut msg) {
+            if !self.express_in_frame(&mut msg) {
                 continue;
             }
             let p = Vector3::new(msg.point.x, msg.point.y, msg.point.z);
@@ -94,7 +94,7 @@ impl HumanInput {
 
     /// Expresses `msg` in the configured frame through the lab's TF when it is in another
     /// one; `false` when there is no transform (the point is rejected as `wrong_frame`).
-    fn to_frame(&mut self, msg: &mut PointStamped) -> bool {
+    fn express_in_frame(&mut self, msg: &mut PointStamped) -> bool {
         let source = frame_id(&msg.header.frame_id);
         if source.is_empty() || source == self.frame {
             return true;
