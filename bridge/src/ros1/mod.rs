@@ -33,6 +33,8 @@ pub mod slave;
 pub mod subscriber;
 pub mod telemetry;
 pub mod tf;
+pub mod tf_buffer;
+pub mod tf_listener;
 pub mod xmlrpc;
 
 pub use bridge_thread::{HumanSample, Ros1Bridge, Ros1BridgeConfig, TelemetryFrame};

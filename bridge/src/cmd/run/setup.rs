@@ -230,6 +230,9 @@ pub(super) fn ros(
     bc.wrist_frame = settings.wrist_frame;
     bc.operator = Some(desk.clone());
     bc.rosout = true;
+    // The TF listener only serves the ROS wrist: no /tf traffic is decoded for other sources.
+    bc.tf = (cfg.human.source == serocs_bridge::config::HumanSource::Ros)
+        .then(serocs_bridge::ros1::tf_buffer::TfLimits::default);
     match Ros1Bridge::start(bc) {
         Ok(b) => Some(b),
         Err(e) => {
