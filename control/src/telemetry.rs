@@ -69,8 +69,99 @@ pub struct HumanTelemetry {
     pub margin: f64,
     /// Observations received since start.
     pub observations: u64,
-    /// Observations rejected (NaN, inf, out of order) since start.
+    /// Observations rejected since start, all reasons (the sum of `rejected_by_reason`).
     pub rejected: u64,
+    /// Capture time of the newest accepted observation on the session clock, s (0 before the
+    /// first; `tracked` tells). `age` is the tick time minus this.
+    pub capture_t: f64,
+    /// Observations rejected since start, by [`RejectReason`] (index
+    /// [`RejectReason::index`]). The cell counts the reasons it checks (non-finite,
+    /// out of bounds, too fast, stale, future, out of order); the driver adds the transport's
+    /// (malformed, fingerprint, wrong frame) before it publishes.
+    pub rejected_by_reason: [u64; RejectReason::COUNT],
+    /// Which input the observations come from (`sim`, `csv`, `ros`, `lcm`), named by the
+    /// driver; empty when it does not say.
+    pub source: &'static str,
+}
+
+/// Why a human observation was rejected: the counters an operator sees per reason
+/// (`human_observation_t.rejected_by_reason`, `/diagnostics`, the session summary).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RejectReason {
+    /// The message did not decode (a truncated or garbled datagram or frame).
+    Malformed,
+    /// An LCM message on the input channel with another type's fingerprint (a tracker built
+    /// against another version of `human_input_t`).
+    Fingerprint,
+    /// A coordinate or the time is NaN or infinite.
+    NonFinite,
+    /// The wrist or elbow lies outside the configured workspace box.
+    OutOfBounds,
+    /// Reaching it from the previous accepted observation needs more than the human's
+    /// maximum speed.
+    TooFast,
+    /// A ROS point in a frame serocs cannot express in the robot's base frame.
+    WrongFrame,
+    /// Captured longer ago than `human_stale_after`.
+    Stale,
+    /// Captured after the tick time (beyond the stamp rounding and the clock-lead correction).
+    Future,
+    /// Captured no later than an observation already accepted (a repeated or reordered stamp).
+    OutOfOrder,
+}
+
+impl RejectReason {
+    /// Number of reasons.
+    pub const COUNT: usize = 9;
+    /// Every reason, in index order.
+    pub const ALL: [RejectReason; Self::COUNT] = [
+        Self::Malformed,
+        Self::Fingerprint,
+        Self::NonFinite,
+        Self::OutOfBounds,
+        Self::TooFast,
+        Self::WrongFrame,
+        Self::Stale,
+        Self::Future,
+        Self::OutOfOrder,
+    ];
+
+    /// Position in [`HumanTelemetry::rejected_by_reason`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// The name the LCM, ROS and summary counters use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Malformed => "malformed",
+            Self::Fingerprint => "fingerprint",
+            Self::NonFinite => "non_finite",
+            Self::OutOfBounds => "out_of_bounds",
+            Self::TooFast => "too_fast",
+            Self::WrongFrame => "wrong_frame",
+            Self::Stale => "stale",
+            Self::Future => "future",
+            Self::OutOfOrder => "out_of_order",
+        }
+    }
+}
+
+impl HumanTelemetry {
+    /// Counts one rejection for `reason` (and in the total).
+    pub fn count_rejection(&mut self, reason: RejectReason) {
+        self.rejected += 1;
+        self.rejected_by_reason[reason.index()] += 1;
+    }
+
+    /// Adds counts kept elsewhere (the driver's transport counters) to the total and the
+    /// per-reason counts.
+    pub fn add_rejections(&mut self, counts: &[u64; RejectReason::COUNT]) {
+        for (mine, more) in self.rejected_by_reason.iter_mut().zip(counts) {
+            *mine += more;
+            self.rejected += more;
+        }
+    }
 }
 
 /// The prediction of the human's right wrist.
@@ -310,6 +401,9 @@ impl Telemetry {
                 margin: 0.0,
                 observations: 0,
                 rejected: 0,
+                capture_t: 0.0,
+                rejected_by_reason: [0; RejectReason::COUNT],
+                source: "",
             },
             prediction: PredictionTelemetry {
                 predictor,

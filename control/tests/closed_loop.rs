@@ -223,34 +223,51 @@ fn stale_tracking_grows_the_margin_then_lost_tracking_stops() {
 
 #[test]
 fn nan_observation_is_rejected_and_diverged_prediction_falls_back() {
-    let mut c = cell(PredictorKind::LinearRls);
-    let q0 = fixture().workcell.task.idle.q;
-    let dt = c.config().period;
+    // The plausibility gate would reject the wild jumps below as too fast or out of bounds;
+    // opened wide, they reach the predictor, whose extrapolation must then be distrusted.
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::LinearRls,
+        human_workspace_min: [-50.0; 3],
+        human_workspace_max: [50.0; 3],
+        human_max_speed: 1e3,
+        ..CellConfig::default()
+    };
+    let mut c = Cell::new(f.model.clone(), &f.workcell, &f.models, cfg).unwrap();
+    let q0 = f.workcell.task.idle.q;
     let period = c.config().predict.sample_period;
-    let mut t = 0.0;
+    // Ticks at the tracker's frames, each seeing the frame just captured.
     let mut k = 0.0;
     // Fill the window with a steady human.
     for _ in 0..10 {
-        c.step(&CellInput::at(t, state(q0), obs(k * period, far_wrist())));
-        t += dt;
+        let t = k * period;
+        c.step(&CellInput::at(t, state(q0), obs(t, far_wrist())));
         k += 1.0;
     }
     assert!(c.telemetry().prediction.valid);
     // A NaN sample: dropped and counted.
     let rejected = c.telemetry().human.rejected;
+    let t = k * period;
     c.step(&CellInput::at(
         t,
         state(q0),
-        obs(k * period, Vector3::new(f64::NAN, 0.0, 0.0)),
+        obs(t, Vector3::new(f64::NAN, 0.0, 0.0)),
     ));
     assert_eq!(c.telemetry().human.rejected, rejected + 1);
+    // A NaN restarts the window: refill it.
+    for _ in 0..10 {
+        k += 1.0;
+        let t = k * period;
+        c.step(&CellInput::at(t, state(q0), obs(t, far_wrist())));
+    }
+    assert!(c.telemetry().prediction.valid);
     // A wild jump makes the extrapolation leave the human's reach: the prediction is
     // distrusted, flagged, and the margin widens.
     for j in 0..3 {
-        t += dt;
         k += 1.0;
+        let t = k * period;
         let w = far_wrist() + Vector3::new(0.0, 0.0, 3.0 * (j + 1) as f64);
-        c.step(&CellInput::at(t, state(q0), obs(k * period, w)));
+        c.step(&CellInput::at(t, state(q0), obs(t, w)));
     }
     let tel = c.telemetry();
     assert!(

@@ -45,6 +45,19 @@ pub struct CellConfig {
     /// Speed bound of the human for the stale-tracking margin, m/s, ≥ 0 (default 1.6, ISO
     /// 13855).
     pub human_speed_bound: f64,
+    /// Lower corner of the box a human observation must lie in, `base_link`, m (default
+    /// (−2, −2, −1.5): with `human_workspace_max`, 5 m × 4 m × 4 m around the robot's base,
+    /// anywhere a person at the cell can put a hand). Outside: rejected `out_of_bounds`.
+    pub human_workspace_min: [f64; 3],
+    /// Upper corner of that box, `base_link`, m, each > the lower (default (3, 2, 2.5)).
+    pub human_workspace_max: [f64; 3],
+    /// Fastest plausible wrist motion between two observations, m/s, > 0 (default 3: above a
+    /// fast arm reach, about 2 m/s, well below a tracker glitch); faster is rejected
+    /// `too_fast`.
+    pub human_max_speed: f64,
+    /// Tracker noise allowed on top of `human_max_speed · Δt` between two observations, m,
+    /// ≥ 0 (default 0.05: a few standard deviations of a Kinect-class tracker's noise).
+    pub human_jump_tolerance: f64,
     /// Whether the cell expects a human. Without one (human-free reference runs) missing
     /// tracking is not a fault.
     pub require_human: bool,
@@ -83,6 +96,10 @@ impl Default for CellConfig {
             human_stale_after: 0.25,
             human_lost_after: 1.0,
             human_speed_bound: 1.6,
+            human_workspace_min: [-2.0, -2.0, -1.5],
+            human_workspace_max: [3.0, 2.0, 2.5],
+            human_max_speed: 3.0,
+            human_jump_tolerance: 0.05,
             require_human: true,
             state_stale_after: 0.1,
             prediction_max_jump: 1.0,
@@ -116,6 +133,12 @@ impl CellConfig {
                 self.human_speed_bound,
                 Range::NON_NEGATIVE,
             ),
+            ("human_max_speed", self.human_max_speed, Range::POSITIVE),
+            (
+                "human_jump_tolerance",
+                self.human_jump_tolerance,
+                Range::NON_NEGATIVE,
+            ),
             ("state_stale_after", self.state_stale_after, Range::POSITIVE),
             (
                 "prediction_max_jump",
@@ -135,6 +158,15 @@ impl CellConfig {
             ("max_setpoint_lead", self.max_setpoint_lead, Range::POSITIVE),
         ] {
             e.check(key, v, range);
+        }
+        for i in 0..3 {
+            let (lo, hi) = (self.human_workspace_min[i], self.human_workspace_max[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                e.push(
+                    format!("human_workspace_max[{i}]"),
+                    format!("must be finite and > human_workspace_min[{i}] ({lo}), got {hi}"),
+                );
+            }
         }
         if self.human_lost_after < self.human_stale_after {
             e.push(

@@ -1,14 +1,32 @@
-//! The cell's human gate: which observations are accepted (finite, in capture order), the
-//! filtered wrist and its velocity, whether tracking is stale or lost, whether the prediction
-//! may be used, and the current and predicted human states the safety controller and the
-//! planner see (with the stale-tracking and uncertainty margins).
+//! The cell's human side: which observations are accepted (the plausibility gate,
+//! [`super::gate`]), the filtered wrist and its velocity, whether tracking is stale or lost,
+//! whether the prediction may be used, and the current and predicted human states the safety
+//! controller and the planner see (with the stale-tracking and uncertainty margins).
+//!
+//! ## Tracker latency
+//! Every observation carries its capture time, and everything here is placed in time by it,
+//! not by the tick that received it: the age is `now − t_capture`; the prediction made on a
+//! sample starts at that sample's capture time, its points lie at `t_capture + (i+1)·step`,
+//! and the safety controller sees each at `time_ahead = at − now` (a point whose time has
+//! already passed is the prediction of where the human is now, at `time_ahead ≈ 0`). The
+//! current state is the newest observation moved on by its filtered velocity over its age
+//! (at most `human_stale_after` of it: beyond that the stale margin grows instead), so a
+//! tracker 60 ms behind is not taken for a human standing 60 ms in the past.
+//!
+//! ## Start grace
+//! Until the first observation arrives, but at most `human_lost_after` after the cell's first
+//! step, the arm holds (a cell that has never seen the human cannot keep its distance from
+//! it) without raising `human_lost`: a tracker needs a moment to deliver its first sample, and
+//! a fault at every start would teach operators to ignore it. After the grace without a
+//! sample, `human_lost` is raised as before.
 
 use nalgebra::Vector3;
 
 use crate::predict::PredictorKind;
 use crate::ssa::{HumanState, MAX_HUMAN_STATES};
-use crate::telemetry::{MAX_PREDICTION_STEPS, fault};
+use crate::telemetry::{MAX_PREDICTION_STEPS, RejectReason, fault};
 
+use super::gate::{self, GateLimits};
 use super::{Cell, HumanObservation};
 
 /// The human as the safety controller and the planner see it this tick.
@@ -37,7 +55,14 @@ impl Cell {
             .unwrap_or(f64::INFINITY);
         let mut margin = 0.0;
         let mut human_lost = false;
-        if self.cfg.require_human || self.last_obs.is_some() {
+        let in_grace = self.last_obs.is_none()
+            && self
+                .started_at
+                .is_some_and(|s| t - s <= self.cfg.human_lost_after);
+        if self.cfg.require_human && in_grace {
+            // Start grace (module docs): hold, but no fault yet.
+            human_lost = true;
+        } else if self.cfg.require_human || self.last_obs.is_some() {
             if age > self.cfg.human_lost_after {
                 faults |= fault::HUMAN_LOST;
                 human_lost = self.cfg.require_human || self.last_obs.is_some();
@@ -61,16 +86,17 @@ impl Cell {
             margin += self.cfg.invalid_prediction_margin;
         }
         if let Some(obs) = self.last_obs {
+            let moved = self.latency_shift(t);
             let current = HumanState {
-                wrist: obs.wrist,
+                wrist: obs.wrist + moved,
                 wrist_velocity: self.velocity,
-                elbow: obs.elbow,
+                elbow: obs.elbow.map(|e| e + moved),
                 elbow_velocity: self.velocity,
                 margin,
                 time_ahead: 0.0,
             };
             humans[0] = current;
-            occupancy[0] = (obs.t_capture, current);
+            occupancy[0] = (t, current);
             n_humans = 1;
             if prediction_ok && let Some(p) = self.predictor.prediction() {
                 let step = self.cfg.predict.sample_period;
@@ -104,40 +130,76 @@ impl Cell {
         }
     }
 
-    pub(super) fn observe_human(&mut self, obs: &HumanObservation) {
-        let h = &mut self.telemetry.human;
-        let finite = obs.wrist.iter().all(|v| v.is_finite())
-            && obs.t_capture.is_finite()
-            && obs.elbow.is_none_or(|e| e.iter().all(|v| v.is_finite()));
-        let in_order = self.last_obs.is_none_or(|o| obs.t_capture > o.t_capture);
-        if !finite || !in_order {
-            h.rejected += 1;
+    /// Latency compensation (module docs): how far the human has moved since the newest
+    /// observation, by its filtered velocity over its age (at most `human_stale_after`).
+    fn latency_shift(&self, t: f64) -> Vector3<f64> {
+        let Some(obs) = self.last_obs else {
+            return Vector3::zeros();
+        };
+        let ahead = (t - obs.t_capture).clamp(0.0, self.cfg.human_stale_after);
+        self.velocity * ahead
+    }
+
+    /// Where the safety controller takes the wrist to be at `t`: the newest accepted
+    /// observation moved on by the tracker latency (module docs); `None` before the first.
+    pub fn wrist_at(&self, t: f64) -> Option<Vector3<f64>> {
+        self.last_obs.map(|o| o.wrist + self.latency_shift(t))
+    }
+
+    pub(super) fn observe_human(&mut self, now: f64, obs: &HumanObservation) {
+        let limits = GateLimits {
+            min: self.cfg.human_workspace_min.into(),
+            max: self.cfg.human_workspace_max.into(),
+            max_speed: self.cfg.human_max_speed,
+            jump_tolerance: self.cfg.human_jump_tolerance,
+            stale_after: self.cfg.human_stale_after,
+        };
+        if let Err(reason) = gate::check(obs, now, self.last_obs.as_ref(), &limits) {
+            self.telemetry.human.count_rejection(reason);
+            if matches!(
+                reason,
+                RejectReason::NonFinite | RejectReason::OutOfBounds | RejectReason::TooFast
+            ) {
+                // An implausible sample breaks the sequence the window holds: restart it, so
+                // the prediction is valid again one window of good samples later.
+                self.predictor.reset_window();
+                self.resampler.reset();
+                self.last_filtered = None;
+                self.velocity = Vector3::zeros();
+                self.telemetry.human.velocity = self.velocity;
+                self.update_prediction_telemetry();
+            }
             return;
         }
+        let h = &mut self.telemetry.human;
         h.observations += 1;
         h.tracked = true;
         h.wrist_raw = obs.wrist;
         h.elbow = obs.elbow;
         h.action = obs.action;
+        h.capture_t = obs.t_capture;
         self.last_obs = Some(*obs);
-        let outcome = self.predictor.observe(obs.t_capture, obs.wrist, obs.action);
+        let Some(fed) = self.resampler.push(obs) else {
+            return;
+        };
+        let outcome = self.predictor.observe(fed.t_capture, fed.wrist, fed.action);
         if outcome == crate::predict::ObserveOutcome::Rejected {
-            h.rejected += 1;
+            // The gate passed it and the resampler keeps time increasing: not reached.
             return;
         }
         let filtered = self.predictor.filtered();
-        h.wrist_filtered = filtered;
+        self.telemetry.human.wrist_filtered = filtered;
         if let Some(f) = filtered {
             // Velocity from consecutive filtered samples; reset across gaps.
             let period = self.cfg.predict.sample_period;
             self.velocity = match self.last_filtered {
-                Some((tp, fp)) if obs.t_capture - tp < 1.5 * period => {
-                    (f - fp) / (obs.t_capture - tp)
+                Some((tp, fp)) if fed.t_capture - tp < 1.5 * period => {
+                    (f - fp) / (fed.t_capture - tp)
                 }
                 _ => Vector3::zeros(),
             };
-            self.last_filtered = Some((obs.t_capture, f));
-            h.velocity = self.velocity;
+            self.last_filtered = Some((fed.t_capture, f));
+            self.telemetry.human.velocity = self.velocity;
             let newest = self.predictor.prediction().map(|p| p.points);
             self.telemetry.prediction.realised_error =
                 self.scorer.score(f, self.cfg.predict.future, newest);

@@ -56,12 +56,14 @@ use crate::telemetry::{LinkTelemetry, Telemetry, TimingTelemetry, fault};
 use crate::workcell::{Waypoint, Workcell};
 
 mod config;
+mod gate;
 mod human;
 mod report;
 mod scoring;
 
 pub use config::CellConfig;
 use config::validate;
+pub use gate::FUTURE_TOLERANCE_S;
 use scoring::PredictionScorer;
 
 /// Checks a cell configuration without building a cell (the same checks as [`Cell::new`]).
@@ -185,6 +187,9 @@ pub struct Cell {
     telemetry: Telemetry,
     // Human state.
     last_obs: Option<HumanObservation>,
+    resampler: gate::Resampler,
+    /// Time of the first step: the start grace of `human_lost` counts from it.
+    started_at: Option<f64>,
     last_filtered: Option<(f64, Vector3<f64>)>,
     velocity: Vector3<f64>,
     scorer: PredictionScorer,
@@ -227,6 +232,8 @@ impl Cell {
             flange,
             telemetry,
             last_obs: None,
+            resampler: gate::Resampler::new(cfg.predict.sample_period),
+            started_at: None,
             last_filtered: None,
             velocity: Vector3::zeros(),
             scorer: PredictionScorer::new(),
@@ -325,11 +332,14 @@ impl Cell {
         self.record_plan(outcome.iterations, outcome.source == PlanSource::Converged);
     }
 
-    /// Feeds one human observation (filter, adapt, predict) ahead of the next [`step`](Self::step);
-    /// a driver with several samples since the last tick feeds them all, oldest first. A
-    /// non-finite or out-of-order sample is rejected and counted.
-    pub fn observe(&mut self, obs: &HumanObservation) {
-        self.observe_human(obs);
+    /// Feeds one human observation ahead of the next [`step`](Self::step) at `now`: the
+    /// plausibility gate (non-finite, future, stale, out of order, out of bounds, too fast:
+    /// rejected and counted by reason, and a plausibility rejection restarts the predictor's
+    /// window), then, resampled onto the predictor's period, the filter, the adaptation and
+    /// the prediction. A driver with several samples since the last tick feeds them all,
+    /// oldest first; the newest accepted one is the human's current observation.
+    pub fn observe(&mut self, now: f64, obs: &HumanObservation) {
+        self.observe_human(now, obs);
     }
 
     /// Continues the counters of a record published before this cell existed (a session that
@@ -339,6 +349,8 @@ impl Cell {
         self.telemetry.t = earlier.t;
         self.telemetry.faults = earlier.faults;
         self.telemetry.human.observations = earlier.human.observations;
+        self.telemetry.human.rejected = earlier.human.rejected;
+        self.telemetry.human.rejected_by_reason = earlier.human.rejected_by_reason;
     }
 
     /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).
@@ -364,6 +376,7 @@ impl Cell {
             _ => dt_nominal,
         };
         self.last_t = Some(t);
+        self.started_at.get_or_insert(t);
         let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN)
             | input.holds & HOLDING_FAULTS;
         // A late tick (jitter beyond a period), or deadlines the driver's scheduler skipped
@@ -381,7 +394,7 @@ impl Cell {
 
         // 1. T1: filter, adapt, predict on a new observation.
         if let Some(obs) = input.human {
-            self.observe_human(&obs);
+            self.observe_human(t, &obs);
         }
 
         // 2. Human tracking state: stale or lost, the margin, the current and predicted

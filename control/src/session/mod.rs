@@ -2,7 +2,8 @@
 //! study drive.
 //!
 //! A session owns the [`Cell`] (filter, predict, plan, project), the human-input gate (every
-//! sample since the last tick, in capture order), the view of the controller link
+//! sample since the last tick, in capture order, through the cell's plausibility gate; the
+//! newest accepted one is the human's current observation, its age `now − t_capture`), the view of the controller link
 //! ([`link::LinkView`]: state age, velocity estimate, motion possible, the fault-clear policy),
 //! the hand-off of CFS replans to a planner elsewhere ([`crate::replan`]) and the session's
 //! safety and efficiency figures ([`metrics::SessionMetrics`]). Its driver only moves data:
@@ -68,7 +69,10 @@ pub struct SessionInput<'a> {
     pub controller: Option<ControllerState>,
     /// The link's connections and latched fault.
     pub link: LinkStatus,
-    /// Human samples received since the last tick, oldest first, each with its capture time.
+    /// Human samples received since the last tick, oldest first, each with its capture time
+    /// on the session clock (the driver maps the tracker's clock to it). All go through the
+    /// gate; the newest accepted is the current observation, and the predictor gets them
+    /// resampled to its own period.
     pub human: &'a [HumanObservation],
     /// A solved replan that came back since the last tick.
     pub plan_reply: Option<PlanReply>,
@@ -363,7 +367,7 @@ impl Session {
                     cell.accept_plan(reply);
                 }
                 for obs in input.human {
-                    cell.observe(obs);
+                    cell.observe(input.now, obs);
                 }
                 let cmd = cell.step(&CellInput {
                     t: input.now,
