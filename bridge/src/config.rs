@@ -167,12 +167,27 @@ pub struct HumanConfig {
     /// Action labels (0–3) the simulated human performs in order (source `sim`).
     /// Default `[0, 1, 2, 3]`.
     pub motions: Vec<u8>,
+    /// Lower corner of the box every observation must lie in, `base_link`, m
+    /// ([`CellConfig::human_workspace_min`]). Default (−2, −2, −1.5).
+    pub workspace_min: [f64; 3],
+    /// Upper corner of that box, m ([`CellConfig::human_workspace_max`]). Default (3, 2, 2.5).
+    pub workspace_max: [f64; 3],
+    /// Fastest plausible wrist motion between two observations, m/s, > 0
+    /// ([`CellConfig::human_max_speed`]). Default 3.
+    pub max_speed_mps: f64,
+    /// Tracker noise allowed on top of the speed bound between two observations, m, ≥ 0
+    /// ([`CellConfig::human_jump_tolerance`]). Default 0.05.
+    pub jump_tolerance_m: f64,
+    /// Largest lead of a tracker's clock over serocs' that is estimated and corrected, s,
+    /// in [0, 1] (sources `ros`, `lcm`; `serocs_bridge::human_clock`). Default 0.05.
+    pub max_clock_lead_s: f64,
     /// Seed of the simulated human's variability. Default 0.
     pub seed: u64,
 }
 
 impl Default for HumanConfig {
     fn default() -> Self {
+        let cell = CellConfig::default();
         Self {
             source: HumanSource::Sim,
             topic: "/human/right_wrist".into(),
@@ -184,6 +199,11 @@ impl Default for HumanConfig {
             frame_rate_hz: serocs_control::data::human_assembly::DEFAULT_FRAME_RATE_HZ,
             motions: vec![0, 1, 2, 3],
             seed: 0,
+            workspace_min: cell.human_workspace_min,
+            workspace_max: cell.human_workspace_max,
+            max_speed_mps: cell.human_max_speed,
+            jump_tolerance_m: cell.human_jump_tolerance,
+            max_clock_lead_s: crate::human_feed::MAX_CLOCK_LEAD_S,
         }
     }
 }
@@ -754,6 +774,10 @@ impl RunConfig {
             human_stale_after: self.faults.human_stale_after_s,
             human_lost_after: self.faults.human_lost_after_s,
             state_stale_after: self.faults.state_stale_after_s,
+            human_workspace_min: self.human.workspace_min,
+            human_workspace_max: self.human.workspace_max,
+            human_max_speed: self.human.max_speed_mps,
+            human_jump_tolerance: self.human.jump_tolerance_m,
             ..CellConfig::default()
         };
         let p = &mut c.predict;
@@ -771,7 +795,7 @@ impl RunConfig {
 /// Where [`RunConfig::cell_config`] takes each [`CellConfig`] key from, when it is not the
 /// same path (`ssa.…` and `cfs.…` are the file's sections as they are): the cell key, then
 /// the file key. A problem [`CellConfig::validate`] finds is reported under the file key.
-pub const CELL_KEYS: [(&str, &str); 14] = [
+pub const CELL_KEYS: [(&str, &str); 18] = [
     ("period", "rates.control_hz"),
     ("predictor", "predictor.kind"),
     ("predict.past", "predictor.past"),
@@ -786,13 +810,19 @@ pub const CELL_KEYS: [(&str, &str); 14] = [
     ("human_stale_after", "faults.human_stale_after_s"),
     ("human_lost_after", "faults.human_lost_after_s"),
     ("state_stale_after", "faults.state_stale_after_s"),
+    ("human_workspace_min", "human.workspace_min"),
+    ("human_workspace_max", "human.workspace_max"),
+    ("human_max_speed", "human.max_speed_mps"),
+    ("human_jump_tolerance", "human.jump_tolerance_m"),
 ];
 
 /// The file key of cell key `cell_key` (`predict.past` → `predictor.past`; `ssa.d_min` stays).
 /// A key the file cannot set (a fixed cell setting) is shown as `cell.<key>`.
 fn file_key(cell_key: &str) -> String {
-    if let Some((_, f)) = CELL_KEYS.iter().find(|(c, _)| *c == cell_key) {
-        return (*f).to_string();
+    // An element of an array key (`human_workspace_max[2]`) keeps its index.
+    let (base, index) = cell_key.split_at(cell_key.find('[').unwrap_or(cell_key.len()));
+    if let Some((_, f)) = CELL_KEYS.iter().find(|(c, _)| *c == base) {
+        return format!("{f}{index}");
     }
     if cell_key.starts_with("ssa.") || cell_key.starts_with("cfs.") {
         return cell_key.to_string();

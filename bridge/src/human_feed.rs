@@ -10,9 +10,18 @@
 //!   does, played one after another and looping at the end ([`RecordedLoop`]), seen through the
 //!   same simulated tracker as the sim human.
 //! * `ros` / `lcm`: samples received by the ROS node or the LCM subscriber, popped from their
-//!   bounded queues; stamped with the tick time at which the loop took them.
+//!   bounded queues, each with its capture time: the tracker's stamp (ROS `header.stamp`,
+//!   LCM `utime`) placed on the session clock by its age at receipt and corrected for a
+//!   tracker clock running ahead ([`TrackerClock`], bounded by `human.max_clock_lead_s`).
+//!
+//! Every sample since the last poll is handed out (the newest ones, oldest first, when more
+//! are waiting than the caller takes); the session's gate takes the newest as the current
+//! observation and resamples them for the predictor. The feed also carries the transport's
+//! rejection counters (malformed, fingerprint, wrong frame: [`HumanFeed::annotate`] adds them
+//! to the published record) and logs each rejection reason at most once per second.
 
 use std::path::Path;
+use std::time::Instant;
 
 use nalgebra::Vector3;
 use serocs_control::cell::HumanObservation;
@@ -22,7 +31,11 @@ use serocs_control::sim::HumanMotion;
 use serocs_control::sim::recorded::{Placement, RecordedHuman};
 use serocs_control::sim::sensing::{KinectSensor, Observation, SensorParams};
 
+use serocs_control::telemetry::{HumanTelemetry, RejectReason};
+
+use crate::human_clock::TrackerClock;
 use crate::lcm::HumanInputSubscriber;
+use crate::log_limit::Throttles;
 use crate::queue::DropOldest;
 use crate::ros1::bridge_thread::HumanSample as RosHumanSample;
 
@@ -265,21 +278,34 @@ enum Source {
     Lcm(HumanInputSubscriber),
 }
 
+/// Reads a transport's rejection counters by [`RejectReason`] from another thread.
+pub type RejectionCounts = Box<dyn Fn() -> [u64; RejectReason::COUNT] + Send>;
+
+/// The default bound of the tracker clock lead the feed corrects, s (`human.max_clock_lead_s`).
+pub const MAX_CLOCK_LEAD_S: f64 = 0.05;
+
 /// The human observation source of `serocs run` (see the module docs).
 pub struct HumanFeed {
     source: Source,
+    name: &'static str,
+    /// The instant of session time 0.
+    origin: Instant,
+    clock: TrackerClock,
+    transport: Option<RejectionCounts>,
+    /// Rejections already logged, by reason (cell and transport together).
+    logged: [u64; RejectReason::COUNT],
+    throttles: Throttles<{ RejectReason::COUNT }>,
     observations: u64,
     superseded: u64,
 }
 
 impl std::fmt::Debug for HumanFeed {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let kind = match &self.source {
-            Source::Sensed { .. } => "sensed",
-            Source::Ros(_) => "ros",
-            Source::Lcm(_) => "lcm",
-        };
-        write!(f, "HumanFeed({kind}, {} observations)", self.observations)
+        write!(
+            f,
+            "HumanFeed({}, {} observations)",
+            self.name, self.observations
+        )
     }
 }
 
@@ -294,83 +320,185 @@ fn from_observation(o: Observation) -> HumanObservation {
 
 impl HumanFeed {
     /// A ground-truth motion (the sim human, a recorded loop) seen through the simulated
-    /// tracker with `sensor` parameters and noise `seed`.
+    /// tracker with `sensor` parameters and noise `seed`; its frames carry the simulated
+    /// tracker's own capture times.
     pub fn sensed(motion: Box<dyn HumanMotion + Send>, sensor: SensorParams, seed: u64) -> Self {
-        Self::with(Source::Sensed {
-            motion,
-            sensor: Box::new(KinectSensor::new(sensor, seed)),
-        })
+        Self::with(
+            Source::Sensed {
+                motion,
+                sensor: Box::new(KinectSensor::new(sensor, seed)),
+            },
+            "sim",
+        )
     }
 
     /// Samples the ROS node received (its bounded queue).
     pub fn ros(queue: DropOldest<RosHumanSample>) -> Self {
-        Self::with(Source::Ros(queue))
+        Self::with(Source::Ros(queue), "ros")
     }
 
-    /// Samples the LCM subscriber received.
+    /// Samples the LCM subscriber received; its refusals (malformed, fingerprint, non-finite)
+    /// are the feed's transport counters.
     pub fn lcm(subscriber: HumanInputSubscriber) -> Self {
-        Self::with(Source::Lcm(subscriber))
+        Self::with(Source::Lcm(subscriber), "lcm")
     }
 
-    fn with(source: Source) -> Self {
+    fn with(source: Source, name: &'static str) -> Self {
         Self {
             source,
+            name,
+            origin: Instant::now(),
+            clock: TrackerClock::new(MAX_CLOCK_LEAD_S),
+            transport: None,
+            logged: [0; RejectReason::COUNT],
+            throttles: Throttles::default(),
             observations: 0,
             superseded: 0,
         }
     }
 
-    /// The observation that became available by cell time `t`, if any. Never blocks.
-    /// Received samples (ros, lcm) are stamped `t`; an unknown action label becomes 0.
-    pub fn poll(&mut self, t: f64) -> Option<HumanObservation> {
-        let o = match &mut self.source {
-            Source::Sensed { motion, sensor } => {
-                sensor.poll(t, motion.as_ref()).map(from_observation)
-            }
-            Source::Ros(q) => q.try_pop().map(|h| HumanObservation {
-                t_capture: t,
-                wrist: h.wrist,
-                elbow: None,
-                action: h.action.unwrap_or(0),
-            }),
-            Source::Lcm(s) => s.try_recv().map(|h| {
-                from_observation(Observation {
-                    t_capture: t,
-                    ..h.to_observation(0)
-                })
-            }),
-        };
-        self.observations += u64::from(o.is_some());
-        o
+    /// Names the source in telemetry (`sim`, `csv`, `ros`, `lcm`; default from the
+    /// constructor: a sensed feed is `sim`).
+    pub fn named(mut self, name: &'static str) -> Self {
+        self.name = name;
+        self
     }
 
-    /// The observations that became available by cell time `t`, oldest first, written to
-    /// the front of `out`; returns how many. Never blocks.
-    ///
-    /// The simulated tracker gives its newest frame (each with its own capture time). The
-    /// received sources (ros, lcm) are stamped `t` here, having no capture time the feed uses
-    /// yet, so of everything queued since the last poll only the newest is handed out — the
-    /// older ones would otherwise reach the cell with the same stamp and be rejected as out of
-    /// order — and the rest are counted as [`superseded`](Self::superseded).
+    /// The transport's rejection counters (the ROS wrist input's wrong frame, non-finite and
+    /// malformed counts), added to the record by [`annotate`](Self::annotate).
+    pub fn with_transport_rejections(mut self, counts: RejectionCounts) -> Self {
+        self.transport = Some(counts);
+        self
+    }
+
+    /// The bound of the tracker clock lead that is corrected (module docs; default
+    /// [`MAX_CLOCK_LEAD_S`]).
+    pub fn with_max_clock_lead(mut self, seconds: f64) -> Self {
+        self.clock = TrackerClock::new(seconds);
+        self
+    }
+
+    /// Session time 0 is `origin` (the loop's first deadline); received samples are placed on
+    /// that clock. Until called, the feed's construction is time 0.
+    pub fn set_origin(&mut self, origin: Instant) {
+        self.origin = origin;
+    }
+
+    /// The source's name in telemetry.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// Session time of `at`, s (negative before the origin).
+    fn session_time(&self, at: Instant) -> f64 {
+        match at.checked_duration_since(self.origin) {
+            Some(d) => d.as_secs_f64(),
+            None => -self.origin.duration_since(at).as_secs_f64(),
+        }
+    }
+
+    /// A received sample on the session clock: received at `received`, `age` old then.
+    fn received(&mut self, received: Instant, age: f64) -> f64 {
+        let receive = self.session_time(received);
+        self.clock.map(receive - age, receive)
+    }
+
+    /// The oldest observation not handed out yet that became available by cell time `t`
+    /// (for the simulated tracker: its newest frame), if any. Never blocks. An unknown action
+    /// label becomes 0.
+    pub fn poll(&mut self, t: f64) -> Option<HumanObservation> {
+        let (o, received) = match &mut self.source {
+            Source::Sensed { motion, sensor } => {
+                (sensor.poll(t, motion.as_ref()).map(from_observation), None)
+            }
+            Source::Ros(q) => match q.try_pop() {
+                Some(h) => (
+                    Some(HumanObservation {
+                        t_capture: 0.0,
+                        wrist: h.wrist,
+                        elbow: None,
+                        action: h.action.unwrap_or(0),
+                    }),
+                    Some((h.received, h.age_at_receipt)),
+                ),
+                None => (None, None),
+            },
+            Source::Lcm(s) => match s.try_recv_received() {
+                Some(r) => (
+                    Some(from_observation(r.sample.to_observation(0))),
+                    Some((r.received, r.age_at_receipt)),
+                ),
+                None => (None, None),
+            },
+        };
+        let mut o = o?;
+        if let Some((at, age)) = received {
+            o.t_capture = self.received(at, age);
+        }
+        self.observations += 1;
+        Some(o)
+    }
+
+    /// The observations that became available by cell time `t`, oldest first, written to the
+    /// front of `out`; returns how many. Never blocks. When more are waiting than `out`
+    /// holds, the newest `out.len()` are handed out and the older ones counted as
+    /// [`superseded`](Self::superseded): the session wants the newest, not a backlog.
     pub fn poll_into(&mut self, t: f64, out: &mut [HumanObservation]) -> usize {
-        if out.is_empty() {
+        let cap = out.len();
+        if cap == 0 {
             return 0;
         }
-        let mut newest = None;
+        let mut n = 0usize;
         while let Some(o) = self.poll(t) {
-            if newest.replace(o).is_some() {
+            if n == cap {
+                out.rotate_left(1);
+                out[cap - 1] = o;
                 self.superseded += 1;
+            } else {
+                out[n] = o;
+                n += 1;
             }
             if matches!(self.source, Source::Sensed { .. }) {
                 break;
             }
         }
-        match newest {
-            Some(o) => {
-                out[0] = o;
-                1
+        n
+    }
+
+    /// The transport's rejections by reason so far (zero for the simulated sources).
+    pub fn transport_rejections(&self) -> [u64; RejectReason::COUNT] {
+        match (&self.source, &self.transport) {
+            (_, Some(f)) => f(),
+            (Source::Lcm(s), None) => s.stats().rejected_by_reason(),
+            _ => [0; RejectReason::COUNT],
+        }
+    }
+
+    /// Completes the cell's human record for publishing: names the source, adds the
+    /// transport's rejections, and logs each reason whose count grew (at most once per reason
+    /// per second, with the count held back).
+    pub fn annotate(&mut self, human: &mut HumanTelemetry) {
+        human.source = self.name;
+        human.add_rejections(&self.transport_rejections());
+        let now = Instant::now();
+        for reason in RejectReason::ALL {
+            let i = reason.index();
+            let count = human.rejected_by_reason[i];
+            if count > self.logged[i] {
+                let new = count - self.logged[i];
+                self.logged[i] = count;
+                if let Some(held_back) = self.throttles.check(i, now) {
+                    tracing::warn!(
+                        source = self.name,
+                        reason = reason.name(),
+                        new,
+                        total = count,
+                        held_back,
+                        "human observations rejected ({})",
+                        reason.name()
+                    );
+                }
             }
-            None => 0,
         }
     }
 
@@ -391,13 +519,20 @@ mod tests {
     use serocs_control::data::Sample;
 
     #[test]
-    fn received_samples_queued_since_the_last_poll_give_the_newest_only() {
+    fn received_samples_carry_their_capture_time_and_the_newest_are_handed_out() {
         let queue = DropOldest::new(8);
+        let origin = Instant::now();
         let mut feed = HumanFeed::ros(queue.clone());
-        for z in [0.1, 0.2, 0.3] {
+        feed.set_origin(origin);
+        // Five samples received 0.5 s into the session, captured 40, 30, 20, 10 and 5 ms
+        // before that.
+        let at = origin + std::time::Duration::from_millis(500);
+        for (i, age) in [0.040, 0.030, 0.020, 0.010, 0.005].into_iter().enumerate() {
             queue.push(RosHumanSample {
                 stamp: Default::default(),
-                wrist: Vector3::new(1.0, 0.0, z),
+                received: at,
+                age_at_receipt: age,
+                wrist: Vector3::new(1.0, 0.0, i as f64 * 0.1),
                 action: Some(2),
             });
         }
@@ -406,12 +541,52 @@ mod tests {
             wrist: Vector3::zeros(),
             elbow: None,
             action: 0,
-        }; 4];
-        assert_eq!(feed.poll_into(0.5, &mut out), 1);
-        assert_eq!(out[0].wrist.z, 0.3, "the newest");
-        assert_eq!((out[0].t_capture, out[0].action), (0.5, 2));
+        }; 3];
+        assert_eq!(feed.poll_into(0.51, &mut out), 3);
+        let z: Vec<f64> = out.iter().map(|o| o.wrist.z).collect();
+        assert!(
+            (z[0] - 0.2).abs() < 1e-12 && (z[2] - 0.4).abs() < 1e-12,
+            "the newest three, oldest first: {z:?}"
+        );
+        for (o, age) in out.iter().zip([0.020, 0.010, 0.005]) {
+            assert!(
+                (o.t_capture - (0.5 - age)).abs() < 1e-9,
+                "{} for age {age}",
+                o.t_capture
+            );
+            assert_eq!(o.action, 2);
+        }
         assert_eq!(feed.superseded(), 2);
         assert_eq!(feed.poll_into(0.6, &mut out), 0, "the queue was drained");
+        // A sample "captured" 30 ms after it was received: the tracker's clock is ahead and
+        // is corrected (within the bound), so the capture precedes the receipt.
+        queue.push(RosHumanSample {
+            stamp: Default::default(),
+            received: origin + std::time::Duration::from_millis(700),
+            age_at_receipt: -0.030,
+            wrist: Vector3::new(1.0, 0.0, 0.0),
+            action: None,
+        });
+        let o = feed.poll(0.71).unwrap();
+        assert!(o.t_capture <= 0.7 + 1e-9, "{}", o.t_capture);
+    }
+
+    #[test]
+    fn annotate_names_the_source_and_adds_the_transport_counts() {
+        let queue = DropOldest::new(8);
+        let mut counts = [0; RejectReason::COUNT];
+        counts[RejectReason::WrongFrame.index()] = 4;
+        let mut feed = HumanFeed::ros(queue).with_transport_rejections(Box::new(move || counts));
+        let mut t = serocs_control::telemetry::Telemetry::empty("none");
+        t.human.count_rejection(RejectReason::TooFast);
+        feed.annotate(&mut t.human);
+        assert_eq!(t.human.source, "ros");
+        assert_eq!(t.human.rejected, 5);
+        assert_eq!(
+            t.human.rejected_by_reason[RejectReason::WrongFrame.index()],
+            4
+        );
+        assert_eq!(t.human.rejected_by_reason[RejectReason::TooFast.index()], 1);
     }
 
     fn trajectory(motion: u32, points: &[(f64, [f64; 3])]) -> Trajectory {

@@ -12,6 +12,7 @@ pub mod assets;
 pub mod config;
 pub mod drill;
 pub mod fanuc;
+pub mod human_clock;
 pub mod human_feed;
 pub mod lcm;
 pub mod log_limit;

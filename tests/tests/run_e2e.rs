@@ -46,7 +46,7 @@ const HOLDING: u32 = LINK_LOST | ESTOP | HUMAN_LOST;
 /// handles what is still queued; at most 280 s.
 const SUBSCRIBER: &str = r#"
 import select, sys, time, lcm
-from serocs import faults_t, robot_command_t, robot_state_t, timing_t
+from serocs import faults_t, human_observation_t, robot_command_t, robot_state_t, timing_t
 url, out = sys.argv[1], sys.argv[2]
 counts, rows, last = {}, [], [None]
 j = lambda v: ",".join(repr(float(x)) for x in v)
@@ -62,6 +62,11 @@ def on(ch, data):
     elif ch == "SEROCS_ROBOT_STATE":
         m = robot_state_t.decode(data)
         rows.append("S %d %d %s" % (m.tick, m.utime, j(m.q)))
+    elif ch == "SEROCS_HUMAN":
+        m = human_observation_t.decode(data)
+        by = dict(zip(m.reasons, m.rejected_by_reason))
+        rows.append("H %d %d %d %d" % (m.tick, m.utime, by.get("non_finite", 0),
+                    by.get("out_of_bounds", 0) + by.get("too_fast", 0)))
     elif ch == "SEROCS_TIMING":
         m = timing_t.decode(data)
         rows.append("T %d %d %r %d" % (m.tick, m.utime, m.jitter, m.deadline_misses))
@@ -91,6 +96,8 @@ struct Tick {
     qd_cmd: Option<[f64; 6]>,
     q: Option<[f64; 6]>,
     misses: Option<u64>,
+    /// Human observations rejected as non-finite, and as out of bounds or too fast.
+    rejected: Option<(u64, u64)>,
 }
 
 fn joints(s: &str) -> [f64; 6] {
@@ -115,6 +122,7 @@ fn parse_ticks(text: &str) -> Vec<Tick> {
             }
             "S" => tick.q = Some(joints(f[3])),
             "T" => tick.misses = Some(f[4].parse().unwrap()),
+            "H" => tick.rejected = Some((f[3].parse().unwrap(), f[4].parse().unwrap())),
             other => panic!("unknown row {other}"),
         }
     }
@@ -394,8 +402,28 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         "the arm moved {spread} rad with the human lost"
     );
     assert_resumed(&ticks, "after tracking returned", off, 10.0);
-    // tracker-glitch@10: the prediction is distrusted.
-    report.raised_in(PREDICTION_INVALID, 10.0, 11.0, 0.0);
+    // tracker-glitch@10: the NaN and the three jumps are rejected by the plausibility gate,
+    // counted by reason, so the prediction is never poisoned (it was distrusted before the
+    // gate existed).
+    let rejected = |from: f64, to: f64| {
+        let seen: Vec<(u64, u64)> = in_window(&ticks, from, to)
+            .filter_map(|t| t.rejected)
+            .collect();
+        (seen.first().copied(), seen.last().copied())
+    };
+    let (Some(before), Some(after)) = rejected(9.5, 11.0) else {
+        panic!("no human_observation_t heard around the tracker glitch");
+    };
+    assert!(
+        after.0 >= before.0 + 1 && after.1 >= before.1 + 3,
+        "tracker glitch: rejections (non_finite, out_of_bounds + too_fast) went from {before:?} to {after:?}"
+    );
+    assert_eq!(
+        raised_before(&ticks, PREDICTION_INVALID, 11.0)
+            - raised_before(&ticks, PREDICTION_INVALID, 9.9),
+        0,
+        "the glitch reached the predictor"
+    );
     // deadline-miss@11+0.1: the scheduler skipped ≥ 10 deadlines at once, and it was flagged.
     report.raised_in(DEADLINE_MISSED, 11.0, 11.5, 0.0);
     let timing: Vec<(f64, u64)> = in_window(&ticks, 10.5, 11.6)

@@ -80,13 +80,18 @@ pub enum HumanFeedSpec {
     },
     /// `human.source = "ros"`: the samples the ROS node receives (topic and frame in
     /// [`RosSettings`]).
-    Ros,
+    Ros {
+        /// The largest tracker clock lead corrected, s (`human.max_clock_lead_s`).
+        max_clock_lead_s: f64,
+    },
     /// `human.source = "lcm"`: `serocs.human_input_t` messages.
     Lcm {
         /// The LCM channel.
         channel: String,
         /// The LCM network (`lcm.url`).
         url: LcmUrl,
+        /// The largest tracker clock lead corrected, s (`human.max_clock_lead_s`).
+        max_clock_lead_s: f64,
     },
 }
 
@@ -194,10 +199,13 @@ impl RunConfig {
                 sensor,
                 sensor_seed,
             },
-            HumanSource::Ros => HumanFeedSpec::Ros,
+            HumanSource::Ros => HumanFeedSpec::Ros {
+                max_clock_lead_s: h.max_clock_lead_s,
+            },
             HumanSource::Lcm => HumanFeedSpec::Lcm {
                 channel: h.channel.clone(),
                 url: self.lcm_url()?,
+                max_clock_lead_s: h.max_clock_lead_s,
             },
         })
     }

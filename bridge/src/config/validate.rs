@@ -7,7 +7,7 @@
 
 use std::fmt;
 
-use serocs_control::params::{ParamErrors, Range};
+use serocs_control::params::{Bound, ParamErrors, Range};
 
 use super::{
     CHUNK_SIZE_KIB, CONTROL_HZ, ControllerMode, DURATION_S, FLUSH_INTERVAL_S, HumanSource,
@@ -156,6 +156,11 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         }
     }
     k.non_empty("human.frame", &h.frame, "");
+    k.0.check(
+        "human.max_clock_lead_s",
+        h.max_clock_lead_s,
+        Range::new(Bound::Inclusive(0.0), Bound::Inclusive(1.0)),
+    );
     for (i, m) in h.motions.iter().enumerate() {
         if *m > 3 {
             k.fail(

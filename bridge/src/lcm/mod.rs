@@ -27,7 +27,7 @@ pub mod url;
 
 pub use eventlog::{Event, EventLogReader, EventLogWriter};
 pub use publisher::{Batch, LcmPublisher, PublisherConfig, PublisherStats, PublisherStatsHandle};
-pub use subscriber::{HumanInputSubscriber, SubscriberStats};
+pub use subscriber::{HumanInputSubscriber, ReceivedSample, SubscriberStats};
 pub use telemetry::{HumanSample, TelemetryMessages, channel};
 pub use transport::{Lcm, LcmReceiver, LcmSender, Message, PublishError, ReceiveStats};
 pub use url::{DEFAULT_URL, LcmUrl, UrlError};

@@ -5,7 +5,9 @@
 //! driver starts at 0), not the Unix epoch; the `.lcmlog` event timestamps carry wall-clock time.
 
 use nalgebra::Vector3;
-use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, Telemetry, fault};
+use serocs_control::telemetry::{
+    MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, RejectReason, Telemetry, fault,
+};
 use serocs_lcm_types::EncodeError;
 use serocs_lcm_types::serocs::{
     Faults, HumanInput, HumanObservation, HumanState, LinkHealth, Plan, Prediction, RobotCommand,
@@ -124,6 +126,14 @@ impl TelemetryMessages {
                 age: h.age,
                 observations: sat(h.observations),
                 rejected: sat(h.rejected),
+                capture_t: h.capture_t,
+                source: h.source.to_string(),
+                n_reasons: RejectReason::COUNT as i32,
+                reasons: RejectReason::ALL
+                    .iter()
+                    .map(|r| r.name().to_string())
+                    .collect(),
+                rejected_by_reason: h.rejected_by_reason.iter().map(|&n| sat(n)).collect(),
             },
             human_state: HumanState {
                 utime: ut,

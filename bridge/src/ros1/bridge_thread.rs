@@ -9,12 +9,13 @@ use super::telemetry::{TelemetryConfig, TelemetryPublisher};
 use super::tf::{FrameTransform, Isometry3, Vector3};
 use super::xmlrpc::Value;
 use crate::queue::DropOldest;
+use serocs_control::telemetry::RejectReason;
 use serocs_control::telemetry::Telemetry;
 use serocs_ros1_msgs::Time;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Most robot link frames per tick (6 joints, flange, tool and spares).
 pub const MAX_LINK_FRAMES: usize = 16;
@@ -34,8 +35,13 @@ pub struct TelemetryFrame {
 /// A human observation received from the lab's tracker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HumanSample {
-    /// Header stamp of the wrist observation.
+    /// Header stamp of the wrist observation (the tracker's capture time, ROS time).
     pub stamp: Time,
+    /// When the bridge thread took it from the subscriber.
+    pub received: Instant,
+    /// The node's ROS time at `received` minus `stamp`, s: how old the sample was then, on
+    /// the tracker's clock as far as it agrees with ours (`crate::human_clock`).
+    pub age_at_receipt: f64,
     /// Right wrist in the configured frame, metres.
     pub wrist: Vector3<f64>,
     /// The latest action label received so far.
@@ -88,6 +94,7 @@ pub struct Ros1Bridge {
     node: Arc<Node>,
     telemetry: DropOldest<TelemetryFrame>,
     human: DropOldest<HumanSample>,
+    human_rejected: Arc<[AtomicU64; RejectReason::COUNT]>,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
 }
@@ -111,10 +118,13 @@ impl Ros1Bridge {
             HumanInput::new(&node, &cfg.wrist_topic, &cfg.action_topic, &cfg.wrist_frame)?;
         let telemetry: DropOldest<TelemetryFrame> = DropOldest::new(cfg.queue);
         let human = DropOldest::new(cfg.queue);
+        let human_rejected: Arc<[AtomicU64; RejectReason::COUNT]> =
+            Arc::new(std::array::from_fn(|_| AtomicU64::new(0)));
         let stop = Arc::new(AtomicBool::new(false));
         let thread = {
             let (node, telemetry, human, stop) =
                 (node.clone(), telemetry.clone(), human.clone(), stop.clone());
+            let rejected = human_rejected.clone();
             let links = cfg.link_frames.clone();
             std::thread::Builder::new()
                 .name("ros1-bridge".into())
@@ -138,11 +148,18 @@ impl Ros1Bridge {
                         }
                         while let Some(w) = input.poll_wrist() {
                             let action = input.poll_action();
+                            let received = Instant::now();
+                            let ros_now = node.now().as_secs_f64();
                             human.push(HumanSample {
                                 stamp: w.stamp,
+                                received,
+                                age_at_receipt: ros_now - w.stamp.as_secs_f64(),
                                 wrist: w.position,
                                 action,
                             });
+                        }
+                        for (c, n) in rejected.iter().zip(input.rejected_by_reason()) {
+                            c.store(n, Ordering::Relaxed);
                         }
                     }
                 })?
@@ -151,6 +168,7 @@ impl Ros1Bridge {
             node,
             telemetry,
             human,
+            human_rejected,
             stop,
             thread: Some(thread),
         })
@@ -164,6 +182,20 @@ impl Ros1Bridge {
     /// The queue the control loop takes human observations from (`try_pop`).
     pub fn human_receiver(&self) -> DropOldest<HumanSample> {
         self.human.clone()
+    }
+
+    /// The wrist input's rejections so far by [`RejectReason`] (wrong frame, non-finite,
+    /// malformed), as the bridge thread last counted them.
+    pub fn human_rejected(&self) -> [u64; RejectReason::COUNT] {
+        std::array::from_fn(|i| self.human_rejected[i].load(Ordering::Relaxed))
+    }
+
+    /// A handle reading [`human_rejected`](Self::human_rejected) from another thread.
+    pub fn human_rejected_source(
+        &self,
+    ) -> impl Fn() -> [u64; RejectReason::COUNT] + Send + 'static {
+        let counts = self.human_rejected.clone();
+        move || std::array::from_fn(|i| counts[i].load(Ordering::Relaxed))
     }
 
     /// The node (master state, parameters, extra topics).

@@ -12,7 +12,7 @@ use super::node::{Node, NodeError};
 use super::publisher::Publisher;
 use super::tf::{FrameTransform, TfBroadcaster, advance_stamp};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
-use serocs_control::telemetry::{Telemetry, fault};
+use serocs_control::telemetry::{RejectReason, Telemetry, fault};
 use serocs_ros1_msgs::{
     Duration, Time, diagnostic_msgs as dm, geometry_msgs as gm, sensor_msgs, std_msgs,
     visualization_msgs as vm,
@@ -328,20 +328,24 @@ pub fn diagnostics(
     } else {
         (S::OK, "tracking")
     };
-    let human = status(
-        level,
-        "human tracking",
-        msg,
-        hw,
-        vec![
-            kv("tracked", h.tracked),
-            kv("age_s", h.age),
-            kv("action", h.action),
-            kv("margin_m", h.margin),
-            kv("observations", h.observations),
-            kv("rejected", h.rejected),
-        ],
-    );
+    let mut values = vec![
+        kv("tracked", h.tracked),
+        kv("age_s", h.age),
+        kv("action", h.action),
+        kv("margin_m", h.margin),
+        kv("observations", h.observations),
+        kv("rejected", h.rejected),
+        kv("source", h.source),
+        kv("capture_t_s", h.capture_t),
+    ];
+    // One counter per rejection reason, always present, so a monitor can watch each.
+    values.extend(RejectReason::ALL.iter().map(|r| {
+        kv(
+            &format!("rejected_{}", r.name()),
+            h.rejected_by_reason[r.index()],
+        )
+    }));
+    let human = status(level, "human tracking", msg, hw, values);
     let p = &t.prediction;
     let prediction = status(
         if t.faults.is_active(fault::PREDICTION_INVALID) {

@@ -140,6 +140,11 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         age: 0.061,
         observations: 247,
         rejected: 3,
+        capture_t: 12.284678,
+        source: "lcm".into(),
+        n_reasons: 2,
+        reasons: vec!["fingerprint".into(), "too_fast".into()],
+        rejected_by_reason: vec![2, 1],
     };
     let state = HumanState {
         utime: -5,
@@ -257,7 +262,9 @@ out = {}
 out['vec3_t'] = v(1.0, 2.0, 3.0)
 m = human_observation_t(); m.utime = 12345678; m.tick = 1543; m.tracked = True
 m.wrist = v(0.8, -0.1, 0.3); m.has_elbow = True; m.elbow = v(1.0, -0.12, 0.41); m.action = 2
-m.age = 0.061; m.observations = 247; m.rejected = 3; out['human_observation_t'] = m
+m.age = 0.061; m.observations = 247; m.rejected = 3; m.capture_t = 12.284678; m.source = "lcm"
+m.n_reasons = 2; m.reasons = ["fingerprint", "too_fast"]; m.rejected_by_reason = [2, 1]
+out['human_observation_t'] = m
 m = human_state_t(); m.utime = -5; m.tick = 9; m.filtered = True; m.wrist = v(0.75, 0.05, 0.25)
 m.velocity = v(-0.2, 0.0, 0.1); m.margin = 0.02; out['human_state_t'] = m
 m = prediction_t(); m.utime = 3; m.tick = 4; m.predictor = "semi-adaptive"; m.valid = True; m.step = 0.05

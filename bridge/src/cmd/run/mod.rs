@@ -224,6 +224,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let cpu_before = cpu::threads();
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
+    human_feed.set_origin(started);
     let duration = loop_settings.duration.map_or(0.0, |d| d.as_secs_f64());
     let mut stats = LoopStats::default();
     // A new controller state starts a tick at once (between deadlines), so its command does
@@ -357,8 +358,11 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             continue;
         }
 
-        // Telemetry fan-out: non-blocking pushes into bounded queues.
-        let tel = session.telemetry();
+        // Telemetry fan-out: non-blocking pushes into bounded queues. The feed completes the
+        // human record (its source, the transport's rejections) on a copy (fixed size).
+        let mut published = session.telemetry().clone();
+        human_feed.annotate(&mut published.human);
+        let tel = &published;
         if let Some(l) = &lcm {
             l.offer(tel);
         }
@@ -384,7 +388,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     tracing::info!("stopping ({reason:?}): robot stop, draining queues");
     client.stop();
     let wall = started.elapsed().as_secs_f64();
-    report::summary(&session, kind, wall, ticker.misses(), &drill);
+    report::summary(&session, kind, wall, ticker.misses(), &drill, &human_feed);
     if args.bench {
         report::bench(&stats, &client, &planner, &session, wall, &cpu_before);
     }

@@ -3,11 +3,12 @@
 
 use serocs_bridge::drill::Drill;
 use serocs_bridge::fanuc::client::FanucClient;
+use serocs_bridge::human_feed::HumanFeed;
 use serocs_bridge::planner_thread::PlannerThread;
 use serocs_bridge::rt::cpu::{self, ThreadCpu};
 use serocs_control::predict::PredictorKind;
 use serocs_control::session::Session;
-use serocs_control::telemetry::{Telemetry, fault};
+use serocs_control::telemetry::{HumanTelemetry, RejectReason, Telemetry, fault};
 
 use super::LoopStats;
 
@@ -34,6 +35,7 @@ pub(super) fn summary(
     wall: f64,
     misses: u64,
     drill: &Drill,
+    human_feed: &HumanFeed,
 ) {
     let s = session.summary();
     let m = &s.metrics;
@@ -82,8 +84,59 @@ pub(super) fn summary(
             .map(|(name, n)| format!("{name}×{n}"))
             .collect::<Vec<_>>()
     );
+    let mut human = session.telemetry().human;
+    human.source = human_feed.name();
+    human.add_rejections(&human_feed.transport_rejections());
+    println!("  {}", human_line(&human));
     for line in drill.summary() {
         println!("  fault drill {line}");
+    }
+}
+
+/// The human input's counters: what an operator checks when the robot holds for a human it
+/// should see (`human (lcm): 2500 observations, 3 rejected (fingerprint×2, too_fast×1)`).
+fn human_line(h: &HumanTelemetry) -> String {
+    let reasons: Vec<String> = RejectReason::ALL
+        .iter()
+        .filter(|r| h.rejected_by_reason[r.index()] > 0)
+        .map(|r| format!("{}×{}", r.name(), h.rejected_by_reason[r.index()]))
+        .collect();
+    let source = if h.source.is_empty() { "-" } else { h.source };
+    if reasons.is_empty() {
+        format!(
+            "human ({source}): {} observations, none rejected",
+            h.observations
+        )
+    } else {
+        format!(
+            "human ({source}): {} observations, {} rejected ({})",
+            h.observations,
+            h.rejected,
+            reasons.join(", ")
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_human_line_names_the_source_and_every_reason_seen() {
+        let mut t = Telemetry::empty("none");
+        t.human.observations = 2500;
+        t.human.source = "lcm";
+        assert_eq!(
+            human_line(&t.human),
+            "human (lcm): 2500 observations, none rejected"
+        );
+        t.human.count_rejection(RejectReason::Fingerprint);
+        t.human.count_rejection(RejectReason::Fingerprint);
+        t.human.count_rejection(RejectReason::TooFast);
+        assert_eq!(
+            human_line(&t.human),
+            "human (lcm): 2500 observations, 3 rejected (fingerprint×2, too_fast×1)"
+        );
     }
 }
 

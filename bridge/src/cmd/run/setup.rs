@@ -174,18 +174,25 @@ pub(super) fn human_feed(cfg: &RunConfig, ros: Option<&Ros1Bridge>) -> anyhow::R
             eprintln!("serocs run: human: {}", loaded.description);
             let motion = human_feed::recorded_loop(loaded.humans)
                 .context("human.csv: no trajectory to replay")?;
-            HumanFeed::sensed(Box::new(motion), sensor, sensor_seed)
+            HumanFeed::sensed(Box::new(motion), sensor, sensor_seed).named("csv")
         }
-        HumanFeedSpec::Ros => {
+        HumanFeedSpec::Ros { max_clock_lead_s } => {
             let ros = ros.context(
                 "human.source = \"ros\" needs the ROS node (ros.enabled = true and a node that starts)",
             )?;
             HumanFeed::ros(ros.human_receiver())
+                .with_transport_rejections(Box::new(ros.human_rejected_source()))
+                .with_max_clock_lead(max_clock_lead_s)
         }
-        HumanFeedSpec::Lcm { channel, url } => HumanFeed::lcm(
+        HumanFeedSpec::Lcm {
+            channel,
+            url,
+            max_clock_lead_s,
+        } => HumanFeed::lcm(
             serocs_bridge::lcm::HumanInputSubscriber::spawn_on(&url, &channel, 64, 0)
                 .map_err(|e| anyhow::anyhow!("human.source = \"lcm\": {e}"))?,
-        ),
+        )
+        .with_max_clock_lead(max_clock_lead_s),
     })
 }
 
