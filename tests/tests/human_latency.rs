@@ -119,6 +119,8 @@ fn measure(
     t0: f64,
 ) -> Ages {
     let python = lcm_support::python().expect("checked by the caller");
+    // Built (when needed) before the tracker starts its fixed-length run.
+    let serocs = serocs_binary();
     let listen = (RUN_S + 6.0).to_string();
     let mut script = lcm_support::Reaper(lcm_support::spawn_python(
         &python,
@@ -133,7 +135,7 @@ fn measure(
         ],
     ));
     std::thread::sleep(Duration::from_millis(300));
-    let mut cmd = Command::new(serocs_binary());
+    let mut cmd = Command::new(serocs);
     cmd.current_dir(workspace_root())
         .args(["run", "--duration", &RUN_S.to_string(), "--quiet"])
         .args(["--set", &format!("lcm.url={url}")])
@@ -162,6 +164,13 @@ fn measure(
         .unwrap()
         .read_to_string(&mut text)
         .unwrap();
+    let mut script_err = String::new();
+    let _ = script
+        .0
+        .stderr
+        .take()
+        .unwrap()
+        .read_to_string(&mut script_err);
     let _ = script.0.wait();
     let mut ages = Ages {
         reported: Vec::new(),
@@ -189,8 +198,9 @@ fn measure(
     }
     assert!(
         ages.reported.len() > 300,
-        "only {} human records heard after the first {SETTLE_S} s:\n{summary}",
-        ages.reported.len()
+        "only {} human records heard after the first {SETTLE_S} s:\n{summary}\npython: {script_err}\nserocs: {}",
+        ages.reported.len(),
+        String::from_utf8_lossy(&out.stderr)
     );
     assert!(
         summary.contains("human ("),
@@ -284,6 +294,8 @@ fn rospy_tracker_at_250_hz_is_consumed_fresh() {
     let dir = tempfile::tempdir().unwrap();
     let pydir = lcm_support::gen_python(dir.path());
     let url = lcm_support::url(41_000 + (std::process::id() % 9_000) as u16);
+    // Built before the tracker starts its fixed-length run.
+    serocs_binary();
     let t0 = unix_now();
     let seconds = (RUN_S + 6.0).to_string();
     let mut tracker = master.command(ros1_support::PYTHON);

@@ -415,7 +415,7 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         panic!("no human_observation_t heard around the tracker glitch");
     };
     assert!(
-        after.0 >= before.0 + 1 && after.1 >= before.1 + 3,
+        after.0 > before.0 && after.1 >= before.1 + 3,
         "tracker glitch: rejections (non_finite, out_of_bounds + too_fast) went from {before:?} to {after:?}"
     );
     assert_eq!(

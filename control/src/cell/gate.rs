@@ -282,7 +282,7 @@ mod tests {
 
     #[test]
     fn a_tracker_at_the_model_rate_is_fed_every_sample_despite_jitter() {
-        let j = |i: usize| if i % 2 == 0 { 0.004 } else { -0.004 };
+        let j = |i: usize| if i.is_multiple_of(2) { 0.004 } else { -0.004 };
         let fed = run(20.0, j, 2.0);
         assert_eq!(fed.len(), 40);
         assert_grid(&fed, 0.05, 0.0081);

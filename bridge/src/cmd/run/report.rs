@@ -117,29 +117,6 @@ fn human_line(h: &HumanTelemetry) -> String {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_human_line_names_the_source_and_every_reason_seen() {
-        let mut t = Telemetry::empty("none");
-        t.human.observations = 2500;
-        t.human.source = "lcm";
-        assert_eq!(
-            human_line(&t.human),
-            "human (lcm): 2500 observations, none rejected"
-        );
-        t.human.count_rejection(RejectReason::Fingerprint);
-        t.human.count_rejection(RejectReason::Fingerprint);
-        t.human.count_rejection(RejectReason::TooFast);
-        assert_eq!(
-            human_line(&t.human),
-            "human (lcm): 2500 observations, 3 rejected (fingerprint×2, too_fast×1)"
-        );
-    }
-}
-
 /// The `--bench` report: start-up, tick jitter, latencies, CPU per thread, planner thread.
 pub(super) fn bench(
     stats: &LoopStats,
@@ -204,4 +181,27 @@ pub(super) fn bench(
         p.solve_time.quantile(0.99) * 1e3,
         p.solve_time.max() * 1e3,
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_human_line_names_the_source_and_every_reason_seen() {
+        let mut t = Telemetry::empty("none");
+        t.human.observations = 2500;
+        t.human.source = "lcm";
+        assert_eq!(
+            human_line(&t.human),
+            "human (lcm): 2500 observations, none rejected"
+        );
+        t.human.count_rejection(RejectReason::Fingerprint);
+        t.human.count_rejection(RejectReason::Fingerprint);
+        t.human.count_rejection(RejectReason::TooFast);
+        assert_eq!(
+            human_line(&t.human),
+            "human (lcm): 2500 observations, 3 rejected (fingerprint×2, too_fast×1)"
+        );
+    }
 }
