@@ -208,6 +208,10 @@ fn prediction_is_valid_again_one_window_after_an_implausible_sample() {
         assert_eq!(tel.human.rejected, 1, "{name}");
         let last_invalid = invalid_after.unwrap_or(0.0);
         assert!(
+            last_invalid >= bad_at,
+            "{name}: the window restarted at the bad sample"
+        );
+        assert!(
             last_invalid <= bad_at + 0.03 + window + 1e-9,
             "{name}: prediction invalid until {last_invalid} s (sample at {bad_at} s, window {window} s)"
         );

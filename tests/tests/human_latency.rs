@@ -7,8 +7,9 @@
 //! the subscriber knows, independently of serocs, when the sample serocs reports was captured:
 //! the *true* age at receipt of the telemetry. The defect this catches: a 250 Hz tracker was
 //! consumed 64 samples behind (256 ms) while `age` said fresh. Checked: serocs' reported age
-//! p99 ≤ one control period + 20 ms, the true age p99 ≤ that plus one tracker period, and the
-//! two agree within 10 ms (p99). The measured figures are in docs/performance.md.
+//! p99 ≤ one control period + a transport allowance (20 ms for LCM, 40 ms for ROS), the true
+//! age p99 ≤ that plus one tracker period, and the two agree within 10 ms (p99). The measured
+//! figures are in docs/performance.md.
 
 mod lcm_support;
 mod ros1_support;
@@ -21,8 +22,12 @@ use std::time::{Duration, SystemTime, UNIX_EPOCH};
 use serocs_tests::{serocs_binary, workspace_root};
 
 const CONTROL_PERIOD_S: f64 = 1.0 / 125.0;
-/// Transport allowance on a loaded 2-core machine (LCM or TCPROS in, LCM out, scheduling).
-const TRANSPORT_S: f64 = 0.020;
+/// Transport allowance on a loaded 2-core machine for LCM (UDP in, UDP out, scheduling).
+const LCM_TRANSPORT_S: f64 = 0.020;
+/// The same for ROS: rospy's own publisher thread and TCPROS in, plus the node's bridge
+/// thread, which takes wrist points between telemetry frames (up to 10 ms later), then LCM
+/// out. Measured p99 9–37 ms under load (docs/performance.md); the old defect was 256 ms.
+const ROS_TRANSPORT_S: f64 = 0.040;
 const RUN_S: f64 = 8.0;
 /// The first seconds (start-up, start grace) are left out.
 const SETTLE_S: f64 = 2.0;
@@ -209,8 +214,8 @@ fn measure(
     ages
 }
 
-fn check(what: &str, tracker_period: f64, mut ages: Ages) {
-    let bound = CONTROL_PERIOD_S + TRANSPORT_S;
+fn check(what: &str, tracker_period: f64, transport: f64, mut ages: Ages) {
+    let bound = CONTROL_PERIOD_S + transport;
     let diffs: Vec<f64> = ages
         .truth
         .iter()
@@ -270,7 +275,12 @@ fn lcm_tracker(rate: f64, port_offset: u16) {
         t0,
     );
     assert_eq!(ages.source, "lcm");
-    check(&format!("LCM tracker at {rate} Hz"), 1.0 / rate, ages);
+    check(
+        &format!("LCM tracker at {rate} Hz"),
+        1.0 / rate,
+        LCM_TRANSPORT_S,
+        ages,
+    );
 }
 
 #[test]
@@ -321,5 +331,10 @@ fn rospy_tracker_at_250_hz_is_consumed_fresh() {
         t0,
     );
     assert_eq!(ages.source, "ros");
-    check("rospy tracker at 250 Hz", 1.0 / 250.0, ages);
+    check(
+        "rospy tracker at 250 Hz",
+        1.0 / 250.0,
+        ROS_TRANSPORT_S,
+        ages,
+    );
 }
