@@ -490,14 +490,9 @@ fn serocs_run_fault_drill_with_rosmaster_lcm_and_mcap() {
         .iter()
         .map(|v| v.as_str().unwrap())
         .collect();
-    for name in [
-        "link_lost",
-        "estop",
-        "human_lost",
-        "prediction_invalid",
-        "lcm_down",
-        "ros_down",
-    ] {
+    // (prediction_invalid is not among them: the tracker glitch is rejected before the
+    // predictor now.)
+    for name in ["link_lost", "estop", "human_lost", "lcm_down", "ros_down"] {
         assert!(
             recorded_active
                 .iter()
