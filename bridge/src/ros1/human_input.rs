@@ -5,16 +5,22 @@
 //! The wrist is used in the configured frame (by default the robot's `base_link`). A point in
 //! another frame (a tracker publishing in its `camera_link`) is transformed with the lab's
 //! `/tf` and `/tf_static` at its stamp when the TF listener runs ([`HumanInput::listen_tf`]);
-//! one with no transform to the configured frame, or non-finite, is rejected and counted
-//! rather than silently used in the wrong coordinates.
+//! one with no transform to the configured frame ([`frame_matches`] is the frame check), or
+//! non-finite, is rejected and counted by reason ([`HumanInput::rejected_by_reason`]:
+//! `wrong_frame`, `non_finite`, `malformed` for a frame that does not decode or a negative
+//! action label) rather than silently used in the wrong coordinates, and logged at most once
+//! per reason per second.
 
 use super::names::frame_id;
 use super::node::{Node, NodeError};
 use super::subscriber::{Subscriber, SubscriberStats};
 use super::tf_buffer::{LookupError, TfLimits};
 use super::tf_listener::{TfListener, TfListenerStats};
+use crate::log_limit::Throttles;
 use nalgebra::Vector3;
+use serocs_control::telemetry::RejectReason;
 use serocs_ros1_msgs::{Time, geometry_msgs::PointStamped, std_msgs::Int32};
+use std::time::Instant;
 
 /// Default wrist topic (relative, remappable).
 pub const WRIST_TOPIC: &str = "human/right_wrist";
@@ -38,9 +44,17 @@ pub struct HumanInput {
     wrist: Subscriber<PointStamped>,
     action: Subscriber<Int32>,
     frame: String,
-    rejected: u64,
+    rejected: [u64; RejectReason::COUNT],
+    throttles: Throttles<{ RejectReason::COUNT }>,
     last_action: Option<u32>,
     tf: Option<TfListener>,
+}
+
+/// Whether a point whose header names the frame `stamped` is in the `expected` frame (a
+/// leading `/` ignored on both; an empty `stamped`, which many trackers leave unset, is taken
+/// as the expected frame). The one frame check of the wrist input: a TF lookup wraps around it.
+pub fn frame_matches(expected: &str, stamped: &str) -> bool {
+    stamped.is_empty() || frame_id(stamped) == frame_id(expected)
 }
 
 impl HumanInput {
@@ -55,7 +69,8 @@ impl HumanInput {
             wrist: node.subscribe(wrist_topic, INPUT_QUEUE)?,
             action: node.subscribe(action_topic, INPUT_QUEUE)?,
             frame: frame_id(frame).to_string(),
-            rejected: 0,
+            rejected: [0; RejectReason::COUNT],
+            throttles: Throttles::default(),
             last_action: None,
             tf: None,
         })
@@ -78,16 +93,17 @@ impl HumanInput {
                 continue;
             }
             let p = Vector3::new(msg.point.x, msg.point.y, msg.point.z);
-            let frame_ok =
-                frame_id(&msg.header.frame_id) == self.frame || msg.header.frame_id.is_empty();
-            if frame_ok && p.iter().all(|x| x.is_finite()) {
+            let reason = if !frame_matches(&self.frame, &msg.header.frame_id) {
+                RejectReason::WrongFrame
+            } else if !p.iter().all(|x| x.is_finite()) {
+                RejectReason::NonFinite
+            } else {
                 return Some(WristObservation {
                     stamp: msg.header.stamp,
                     position: p,
                 });
-            }
-            self.rejected += 1;
-            tracing::warn!(frame = %msg.header.frame_id, expected = %self.frame, "wrist observation rejected");
+            };
+            self.reject(reason, &msg.header.frame_id);
         }
         None
     }
@@ -122,15 +138,18 @@ impl HumanInput {
     /// Counts a wrist point with no transform to the configured frame (reason `wrong_frame`)
     /// and says which frame, at most once a second.
     fn reject_wrong_frame(&mut self, frame: &str, why: &LookupError) {
-        self.rejected += 1;
-        crate::throttled!(
-            WARN,
-            frame,
-            expected = %self.frame,
-            reason = "wrong_frame",
-            "wrist point in frame `{frame}` rejected: no transform to `{}` ({why})",
-            self.frame
-        );
+        let reason = RejectReason::WrongFrame;
+        self.rejected[reason.index()] += 1;
+        if let Some(held_back) = self.throttles.check(reason.index(), Instant::now()) {
+            tracing::warn!(
+                frame,
+                expected = %self.frame,
+                reason = reason.name(),
+                held_back,
+                "wrist point in frame `{frame}` rejected: no transform to `{}` ({why})",
+                self.frame
+            );
+        }
     }
 
     /// Counters of the TF listener, when it runs.
@@ -138,20 +157,42 @@ impl HumanInput {
         self.tf.as_ref().map(TfListener::stats)
     }
 
+    fn reject(&mut self, reason: RejectReason, frame: &str) {
+        self.rejected[reason.index()] += 1;
+        if let Some(held_back) = self.throttles.check(reason.index(), Instant::now()) {
+            tracing::warn!(
+                reason = reason.name(),
+                frame,
+                expected = %self.frame,
+                held_back,
+                "wrist observation on {} rejected",
+                self.wrist.topic()
+            );
+        }
+    }
+
     /// The latest action label received (negative labels are rejected), if any.
     pub fn poll_action(&mut self) -> Option<u32> {
         while let Some(msg) = self.action.try_recv() {
             match u32::try_from(msg.data) {
                 Ok(a) => self.last_action = Some(a),
-                Err(_) => self.rejected += 1,
+                Err(_) => self.reject(RejectReason::Malformed, ""),
             }
         }
         self.last_action
     }
 
-    /// Observations rejected (wrong frame, non-finite, negative label).
+    /// Observations rejected (wrong frame, non-finite, negative label, undecodable frames).
     pub fn rejected(&self) -> u64 {
-        self.rejected
+        self.rejected_by_reason().iter().sum()
+    }
+
+    /// The rejections by [`RejectReason`] (index [`RejectReason::index`]); `malformed`
+    /// includes the wrist frames that did not decode.
+    pub fn rejected_by_reason(&self) -> [u64; RejectReason::COUNT] {
+        let mut r = self.rejected;
+        r[RejectReason::Malformed.index()] += self.wrist.stats().decode_errors;
+        r
     }
 
     /// Subscriber counters of the wrist topic.
