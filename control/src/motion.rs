@@ -86,6 +86,13 @@ impl MotionLimits {
     pub fn clamp(&self, q: &JointVector) -> JointVector {
         JointVector::from_fn(|i, _| q[i].clamp(self.lower[i], self.upper[i]))
     }
+
+    /// `q` clamped for sending as a command: inside the position limits by
+    /// [`COMMAND_MARGIN`](crate::robot::COMMAND_MARGIN), so it is still inside them after the
+    /// wire's f32 encoding and J2/J3 conversion ([`crate::robot::clamp_command`]).
+    pub fn clamp_command(&self, q: &JointVector) -> JointVector {
+        crate::robot::clamp_command(&self.lower, &self.upper, q)
+    }
 }
 
 /// One streamed point, as a JOINT_TRAJ_PT carries it.

@@ -339,7 +339,7 @@ impl MotionLink {
 
     fn encode_point(&mut self, command: &JointCommand, stamp: Instant) -> JointTrajPt {
         let limits = &self.config.limits;
-        let clamped = limits.clamp(&command.positions);
+        let clamped = limits.clamp_command(&command.positions);
         if clamped != command.positions {
             self.counters.setpoints_clamped += 1;
         }
@@ -563,7 +563,11 @@ mod tests {
         c.positions[2] = 0.3;
         l.set_command(t0, c);
         let p = point(l.poll_transmit(t0));
-        assert_eq!(p.joints[0], MotionLimits::lrmate200id7l().upper[0] as f32);
+        let upper = MotionLimits::lrmate200id7l().upper[0];
+        assert_eq!(
+            p.joints[0],
+            (upper - serocs_control::robot::COMMAND_MARGIN) as f32
+        );
         assert_eq!(l.counters().setpoints_clamped, 1);
     }
 }

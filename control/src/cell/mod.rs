@@ -498,7 +498,7 @@ impl Cell {
             let lead = self.cfg.max_setpoint_lead;
             sp[j] = sp[j].clamp(q[j] - lead, q[j] + lead);
         }
-        let sp = limits.clamp(&sp);
+        let sp = limits.clamp_command(&sp);
         self.setpoint = Some(sp);
 
         // Telemetry of the safety controller.

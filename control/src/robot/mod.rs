@@ -17,7 +17,7 @@ mod model;
 
 pub use ik::{IkError, IkGoal, IkOptions, IkSolution, flange_ik};
 pub use kinematics::LinkPoses;
-pub use model::{JointLimits, LinkCapsule, ModelError, RobotModel};
+pub use model::{COMMAND_MARGIN, JointLimits, LinkCapsule, ModelError, RobotModel, clamp_command};
 
 /// The URDF of the FANUC LR Mate 200iD/7L (`control/urdf/lrmate200id7l.urdf`), compiled into
 /// the crate so that a program built on it runs without its source tree (a copied or

@@ -119,6 +119,39 @@ impl JointLimits {
     pub fn clamp(&self, q: &JointVector) -> JointVector {
         JointVector::from_fn(|j, _| q[j].clamp(self.lower[j], self.upper[j]))
     }
+
+    /// `q` clamped into the limits shrunk by [`COMMAND_MARGIN`] on each side: the clamp for
+    /// anything sent to a controller as a command (see [`clamp_command`]).
+    pub fn clamp_command(&self, q: &JointVector) -> JointVector {
+        clamp_command(&self.lower, &self.upper, q)
+    }
+}
+
+/// How far inside the position limits a commanded joint is kept, rad (1e-4 rad ≈ 0.006°).
+///
+/// A command clamped to *exactly* the limit does not stay inside it on the wire: the point
+/// is narrowed to f32 (a limit such as 190° = 3.3161256 rad rounds to the nearest f32, half
+/// the time outward by up to 1.2e-7 rad), and on FANUC's simple_message path J3 is sent as
+/// `J3 − J2` and added back by the controller in f32 arithmetic, so J3 at its limit lands
+/// outside it for some J2. ros_relay then answers FAILURE and disconnects (docs/fanuc.md).
+/// The margin is three orders of magnitude above those errors and far below anything a task
+/// or the controller's own accuracy can tell apart.
+pub const COMMAND_MARGIN: f64 = 1e-4;
+
+/// `q` clamped into `[lower + COMMAND_MARGIN, upper − COMMAND_MARGIN]` per joint: the one
+/// command clamp, used by the cell's setpoint, the FANUC client's last check before
+/// encoding, and every other place that limits a command ([`COMMAND_MARGIN`] says why).
+/// A joint whose range is narrower than twice the margin is held at its mid-range; an
+/// infinite (continuous) limit stays infinite.
+pub fn clamp_command(lower: &JointVector, upper: &JointVector, q: &JointVector) -> JointVector {
+    JointVector::from_fn(|j, _| {
+        let (lo, hi) = (lower[j] + COMMAND_MARGIN, upper[j] - COMMAND_MARGIN);
+        if lo > hi {
+            0.5 * (lower[j] + upper[j])
+        } else {
+            q[j].clamp(lo, hi)
+        }
+    })
 }
 
 /// A collision capsule fixed to a chain link, in that link's frame.

@@ -35,7 +35,7 @@ use serocs_control::motion::{JointSample, JointVector, MotionLimits};
 use super::codec::ByteOrder;
 use super::health::Port;
 use super::joints::JointConversion;
-use super::message::RobotStatus;
+use super::message::{RobotStatus, WireJoints};
 
 use crate::sync::lock;
 use world::World;
@@ -96,6 +96,18 @@ impl SimConfig {
             motion_port: 0,
             state_port: 0,
             ..Self::default()
+        }
+    }
+
+    /// `ros_relay`'s range check (`J_IN_RANGE`) of a received point: the wire joints
+    /// converted back to the URDF convention the way the controller side does it (f32 values,
+    /// J3 + factor·J2), then checked against [`SimConfig::limits`]. `Ok` with the target, or
+    /// the first joint out of range (index, value) — the point is then answered FAILURE.
+    pub fn check_range(&self, joints: &WireJoints) -> Result<JointVector, (usize, f64)> {
+        let q = self.conversion.from_wire(joints);
+        match self.limits.first_violation(&q) {
+            None => Ok(q),
+            Some(v) => Err(v),
         }
     }
 }

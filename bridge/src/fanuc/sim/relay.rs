@@ -147,8 +147,7 @@ fn session(mut stream: TcpStream, shared: &SimShared, generation: u64) -> io::Re
         for (i, j) in joints.iter_mut().enumerate() {
             *j = f32::from_bits(read_i32(&buf, 20 + 4 * i, order) as u32);
         }
-        let q = shared.config.conversion.from_wire(&joints);
-        if shared.config.limits.first_violation(&q).is_some() {
+        let Ok(q) = shared.config.check_range(&joints) else {
             shared.counters().failures += 1;
             reply(
                 &mut stream,
@@ -158,7 +157,7 @@ fn session(mut stream: TcpStream, shared: &SimShared, generation: u64) -> io::Re
                 ReplyCode::Failure,
             )?;
             return Ok(()); // and disconnect
-        }
+        };
         // WAIT FOR F[rdy]; write PR[1]; raise F[drdy]; the TP program latches it.
         loop {
             alive(shared, generation)?;
