@@ -27,6 +27,8 @@ pub struct TrialAccumulator {
     sum_prediction_error: f64,
     sum_sq_prediction_error: f64,
     scored_predictions: u64,
+    frames_protective_stop: u64,
+    at_min: Option<RobotAtMinimum>,
 }
 
 /// What one tick contributes to the metrics.
@@ -41,6 +43,50 @@ pub struct Frame {
     pub intervened: bool,
     /// Error of a prediction scored this frame (mean over its M steps), metres.
     pub prediction_error: Option<f64>,
+    /// What the robot was doing this frame (who moved, when the distance is the trial's
+    /// smallest).
+    pub robot: RobotAtMinimum,
+}
+
+/// What the robot was doing in one frame: recorded for the frame of the trial's smallest
+/// distance, so a minimum below zero (contact) says who moved — the robot, commanded to move
+/// at that moment, or the human, walking into an arm that was held.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotAtMinimum {
+    /// Time of the frame, s (session or trial time).
+    pub t: f64,
+    /// Largest commanded joint speed, rad/s (0 while held).
+    pub commanded_speed: f64,
+    /// Largest measured joint speed, rad/s (an arm told to stop still brakes for a moment).
+    pub measured_speed: f64,
+    /// The arm was held (no motion commanded): a hold for any fault, an operator stop.
+    pub held: bool,
+    /// The arm was held by the protective stop ([`crate::telemetry::fault::PROTECTIVE_STOP`]).
+    pub protective_stop: bool,
+}
+
+impl RobotAtMinimum {
+    /// Who moved, in words: whether the robot was commanded to move at the minimum.
+    pub fn explanation(&self) -> String {
+        let why = if self.protective_stop {
+            "held by the protective stop"
+        } else {
+            "held"
+        };
+        if self.held || self.commanded_speed == 0.0 {
+            format!(
+                "at t = {:.2} s the robot was {why} (commanded speed 0, measured {:.3} rad/s): \
+                 the human moved into it",
+                self.t, self.measured_speed
+            )
+        } else {
+            format!(
+                "at t = {:.2} s the robot was commanded to move at up to {:.3} rad/s (measured \
+                 {:.3} rad/s): the robot moved towards the human",
+                self.t, self.commanded_speed, self.measured_speed
+            )
+        }
+    }
 }
 
 /// The metrics of one trial.
@@ -65,6 +111,12 @@ pub struct TrialMetrics {
     pub share_below_dmin: f64,
     /// Share of frames in which the safety controller intervened, in [0, 1].
     pub intervention_rate: f64,
+    /// Share of frames in a protective stop, in [0, 1] (times the trial's duration: the time
+    /// in protective stop).
+    pub share_protective_stop: f64,
+    /// What the robot was doing in the frame of [`min_distance`](Self::min_distance) (`None`
+    /// without frames).
+    pub at_min_distance: Option<RobotAtMinimum>,
 }
 
 impl TrialAccumulator {
@@ -80,7 +132,13 @@ impl TrialAccumulator {
     pub fn push(&mut self, frame: Frame, d_min: f64) {
         self.frames += 1;
         self.sum_min_distance += frame.min_distance;
+        if frame.min_distance < self.min_distance || self.at_min.is_none() {
+            self.at_min = Some(frame.robot);
+        }
         self.min_distance = self.min_distance.min(frame.min_distance);
+        if frame.robot.protective_stop {
+            self.frames_protective_stop += 1;
+        }
         self.sum_target_distance += frame.target_distance;
         if frame.min_distance < d_min {
             self.frames_below_dmin += 1;
@@ -117,6 +175,8 @@ impl TrialAccumulator {
             min_distance: self.min_distance,
             share_below_dmin: self.frames_below_dmin as f64 / n,
             intervention_rate: self.interventions as f64 / n,
+            share_protective_stop: self.frames_protective_stop as f64 / n,
+            at_min_distance: self.at_min,
         }
     }
 }
@@ -179,6 +239,7 @@ mod tests {
             target_distance: t,
             intervened,
             prediction_error: e,
+            robot: RobotAtMinimum::default(),
         }
     }
 
@@ -203,6 +264,43 @@ mod tests {
         assert_eq!(m.min_distance, 0.1);
         assert_eq!(m.share_below_dmin, 0.5);
         assert_eq!(m.intervention_rate, 0.25);
+        assert_eq!(m.share_protective_stop, 0.0);
+    }
+
+    #[test]
+    fn the_minimum_says_who_moved() {
+        let at = |t: f64, commanded: f64, stop: bool| RobotAtMinimum {
+            t,
+            commanded_speed: commanded,
+            measured_speed: commanded,
+            held: stop,
+            protective_stop: stop,
+        };
+        let mut acc = TrialAccumulator::new();
+        let mut f = frame(0.3, 0.0, false, None);
+        f.robot = at(1.0, 0.8, false);
+        acc.push(f, 0.15);
+        f.min_distance = -0.1;
+        f.robot = at(2.0, 0.0, true);
+        acc.push(f, 0.15);
+        f.min_distance = 0.0;
+        f.robot = at(3.0, 0.0, true);
+        acc.push(f, 0.15);
+        let m = acc.finish(None);
+        let why = m.at_min_distance.unwrap();
+        assert_eq!(why.t, 2.0);
+        assert!(
+            why.explanation().contains("held by the protective stop")
+                && why.explanation().contains("the human moved into it"),
+            "{}",
+            why.explanation()
+        );
+        assert!((m.share_protective_stop - 2.0 / 3.0).abs() < 1e-12);
+        assert!(
+            at(1.0, 0.8, false)
+                .explanation()
+                .contains("the robot moved")
+        );
     }
 
     #[test]

@@ -26,6 +26,7 @@
 //! | prediction NaN, inf or farther than `prediction_max_jump` from the human | ignore the prediction this tick (no-prediction behaviour) and widen the margin by `invalid_prediction_margin` |
 //! | missed deadline (late tick, or skipped deadlines counted by the driver) | flagged; the SSA uses the real elapsed time since the last tick, so its one-step bound still holds |
 //! | no feasible SSA command | the SSA's own fallback (retreat along the distance gradient or stop), flagged |
+//! | robot–human distance below `ssa.d_stop`, or contact | protective stop: hold (zero velocity, setpoint = measured) this tick; resume, from the measured position, once the distance has stayed above `ssa.d_min` for `ssa.resume_after_s` |
 //!
 //! ## The setpoint
 //! The FANUC driver executes joint *position* targets, so the cell integrates the safe velocity
@@ -192,6 +193,9 @@ pub struct Cell {
     setpoint: Option<JointVector>,
     last_t: Option<f64>,
     controlling: bool,
+    /// A protective stop is in force, and since when the distance has been above `d_min`.
+    in_protective_stop: bool,
+    clear_since: Option<f64>,
     // Planning outside the tick (`plan_in_tick == false`).
     plan_request: Option<PlanRequest>,
     requests_issued: u64,
@@ -233,6 +237,8 @@ impl Cell {
             setpoint: None,
             last_t: None,
             controlling: false,
+            in_protective_stop: false,
+            clear_since: None,
             plan_request: None,
             requests_issued: 0,
             reply_accepted: 0,
@@ -344,6 +350,39 @@ impl Cell {
     /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).
     pub fn stale_plan_replies(&self) -> u64 {
         self.stale_replies
+    }
+
+    /// Whether the cell is in a protective stop ([`fault::PROTECTIVE_STOP`]).
+    pub fn in_protective_stop(&self) -> bool {
+        self.in_protective_stop
+    }
+
+    /// The protective-stop rule (ISO/TS 15066 speed and separation monitoring), given the
+    /// robot–human distance `d` of this tick: stop at once when `d < ssa.d_stop` (contact,
+    /// `d < 0`, included; a non-finite distance with a human present counts as contact), end
+    /// the stop only once `d > ssa.d_min` has held for `ssa.resume_after_s`. `d` is the SSA's
+    /// distance to the *current* human, which carries the stale-tracking margin: a human that
+    /// may have walked in unseen is treated as close, and once tracking is lost the cell stops
+    /// for that reason instead; fresh tracking removes the margin, so the stop ends.
+    fn protective_stop(&mut self, t: f64, d: f64, human: bool) -> bool {
+        let p = &self.cfg.ssa;
+        if human && !(d >= p.d_stop) {
+            self.in_protective_stop = true;
+            self.clear_since = None;
+        } else if self.in_protective_stop {
+            if d > p.d_min {
+                let since = *self.clear_since.get_or_insert(t);
+                if t - since >= p.resume_after_s {
+                    self.in_protective_stop = false;
+                    self.clear_since = None;
+                    // Restart as after any hold: setpoint from the measured joints, replan.
+                    self.controlling = false;
+                }
+            } else {
+                self.clear_since = None;
+            }
+        }
+        self.in_protective_stop
     }
 
     /// One control tick. Allocates only for a replan solved in the tick (module docs).
@@ -490,6 +529,11 @@ impl Cell {
             u = JointVector::zeros();
             hold = true;
         }
+        if self.protective_stop(t, ssa.min_distance, n_humans > 0) {
+            faults |= fault::PROTECTIVE_STOP;
+            u = JointVector::zeros();
+            hold = true;
+        }
 
         // 5. The setpoint.
         let limits = self.model.limits();
@@ -500,6 +544,14 @@ impl Cell {
         }
         let sp = limits.clamp_command(&sp);
         self.setpoint = Some(sp);
+        let sp = if self.in_protective_stop {
+            // Held where the arm is: the setpoint must not keep a lead the arm would still
+            // run to, and control restarts from here once the stop ends.
+            self.setpoint = Some(q);
+            q
+        } else {
+            sp
+        };
 
         // Telemetry of the safety controller.
         let s = &mut self.telemetry.safety;

@@ -153,6 +153,7 @@ mod tests {
             target_distance: 99.0,
             intervened: false,
             prediction_error: None,
+            robot: Default::default(),
         }
     }
 

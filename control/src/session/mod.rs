@@ -37,7 +37,7 @@ pub mod metrics;
 use std::sync::Arc;
 
 use crate::cell::{Cell, CellConfig, CellError, CellInput, HumanObservation};
-use crate::metrics::{Frame, TrialMetrics};
+use crate::metrics::{Frame, RobotAtMinimum, TrialMetrics};
 use crate::predict::TrainedModels;
 use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{JointVector, LinkPoses, RobotModel};
@@ -197,6 +197,11 @@ pub struct SessionSummary {
     pub event_ticks: u64,
     /// How often each fault was raised, in [`fault::NAMES`] order.
     pub faults_raised: [u64; fault::COUNT],
+}
+
+/// Largest absolute value of a joint array.
+fn amax(v: &[f64; crate::robot::DOF]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
 /// The parts a session needs before its models are ready.
@@ -398,7 +403,7 @@ impl Session {
             MotionCommand::Move { q, qd }
         };
         if publish {
-            self.score(input);
+            self.score(input, hold);
         }
         SessionOutput {
             motion,
@@ -444,7 +449,7 @@ impl Session {
     /// A metrics frame from this tick's telemetry: the measured flange against the
     /// reference's target, and the ground-truth distance when the driver knows it (else the
     /// session's own, counted once the human is tracked).
-    fn score(&mut self, input: &SessionInput<'_>) {
+    fn score(&mut self, input: &SessionInput<'_>, held: bool) {
         if self.cell.is_none() {
             return;
         }
@@ -458,6 +463,13 @@ impl Session {
             target_distance: tel.robot.target_distance,
             intervened: tel.safety.intervened,
             prediction_error: tel.prediction.realised_error,
+            robot: RobotAtMinimum {
+                t: tel.t,
+                commanded_speed: if held { 0.0 } else { amax(&tel.robot.qd_cmd) },
+                measured_speed: amax(&tel.robot.qd),
+                held,
+                protective_stop: tel.faults.is_active(fault::PROTECTIVE_STOP),
+            },
         };
         let (t, flange) = (tel.t, tel.robot.flange);
         self.metrics.push(t, flange, frame);

@@ -79,6 +79,16 @@ pub struct SsaParams {
     pub velocity_scale: f64,
     /// Speed of the fallback retreat as a fraction of the velocity limits, (0, 1]. Default 0.2.
     pub retreat_scale: f64,
+    /// Protective-stop distance, m, in [0, `d_min`]. Default 0.05. When the robot–human
+    /// surface distance (the current human, with the stale-tracking margin) is below it, or
+    /// negative (contact), the cell holds the arm (fault `protective_stop`, ISO/TS 15066 speed
+    /// and separation monitoring): the SSA's steering is for `d_stop ≤ d < d_min`, below that
+    /// there is no "safe" motion left to steer to. Not used by the projection itself.
+    pub d_stop: f64,
+    /// How long the distance must stay above `d_min` before a protective stop ends, s, ≥ 0.
+    /// Default 1: a person who steps back and forth at the edge does not restart the arm
+    /// at every step.
+    pub resume_after_s: f64,
 }
 
 impl Default for SsaParams {
@@ -91,6 +101,8 @@ impl Default for SsaParams {
             radii: HumanRadii::default(),
             velocity_scale: 1.0,
             retreat_scale: 0.2,
+            d_stop: 0.05,
+            resume_after_s: 1.0,
         }
     }
 }
@@ -180,6 +192,18 @@ impl SsaParams {
         e.nest("radii", self.radii.validate());
         e.check("velocity_scale", self.velocity_scale, Range::FRACTION);
         e.check("retreat_scale", self.retreat_scale, Range::FRACTION);
+        e.check("d_stop", self.d_stop, Range::NON_NEGATIVE);
+        if self.d_min > 0.0 && self.d_stop > self.d_min {
+            e.push(
+                "d_stop",
+                format!(
+                    "must be ≤ d_min ({}), got {}: the protective stop is the last step below \
+                     the separation the SSA keeps",
+                    self.d_min, self.d_stop
+                ),
+            );
+        }
+        e.check("resume_after_s", self.resume_after_s, Range::NON_NEGATIVE);
         e.into_result()
     }
 }
