@@ -100,6 +100,8 @@ fn alternative(key: &str, dirs: &Dirs) -> Option<(Vec<String>, String)> {
         "ssa.radii.forearm" | "cfs.radii.forearm" => plain("0.06"),
         "ssa.velocity_scale" => plain("0.8"),
         "ssa.retreat_scale" => plain("0.3"),
+        "ssa.d_stop" => plain("0.02"),
+        "ssa.resume_after_s" => plain("2.5"),
         "cfs.horizon" => plain("30"),
         "cfs.dt" => plain("0.05"),
         "cfs.w_goal" => plain("2.0"),

@@ -124,6 +124,8 @@ pub(super) struct Summary {
     pub(super) prediction: MeanVar,
     pub(super) min_distance: MeanVar,
     pub(super) below: MeanVar,
+    /// Share of the trial's time in protective stop (fault `protective_stop`).
+    pub(super) protective_stop: MeanVar,
     pub(super) intervention: MeanVar,
     pub(super) replans: MeanVar,
     pub(super) completed: usize,
@@ -151,6 +153,7 @@ pub(super) fn summarise(results: &[TrialResult], kind: PredictorKind) -> Summary
         prediction: of(&|r| r.metrics.prediction_error),
         min_distance: of(&|r| Some(r.metrics.min_distance)),
         below: of(&|r| Some(r.metrics.share_below_dmin)),
+        protective_stop: of(&|r| Some(r.metrics.share_protective_stop)),
         intervention: of(&|r| Some(r.metrics.intervention_rate)),
         replans: of(&|r| Some(r.replans as f64)),
         completed: mine.iter().filter(|r| r.completion_time.is_some()).count(),

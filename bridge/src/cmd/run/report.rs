@@ -53,6 +53,18 @@ pub(super) fn summary(
             m.min_distance,
             100.0 * m.share_below_dmin
         );
+        if m.min_distance < 0.0
+            && let Some(who) = &m.at_min_distance
+        {
+            // Contact: say who moved, so a negative minimum is read as what it was.
+            println!("  contact (minimum below zero): {}", who.explanation());
+        }
+        if m.share_protective_stop > 0.0 {
+            println!(
+                "  protective stop: {:.2} % of the scored time",
+                100.0 * m.share_protective_stop
+            );
+        }
     }
     match m.efficiency {
         Some(e) => println!("  efficiency (eq. 12, against the simulated human-free run): {e:.4}"),
