@@ -366,7 +366,7 @@ impl Cell {
     /// for that reason instead; fresh tracking removes the margin, so the stop ends.
     fn protective_stop(&mut self, t: f64, d: f64, human: bool) -> bool {
         let p = &self.cfg.ssa;
-        if human && !(d >= p.d_stop) {
+        if human && (d.is_nan() || d < p.d_stop) {
             self.in_protective_stop = true;
             self.clear_since = None;
         } else if self.in_protective_stop {
