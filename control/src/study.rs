@@ -228,6 +228,8 @@ fn simulate(
     cell_cfg.predictor = spec.predictor;
     cell_cfg.require_human = human.is_some();
     cell_cfg.plan_in_tick = cfg.planner == PlannerMode::InTick;
+    // The cell commands for the speed the simulated controller really moves at.
+    cell_cfg.speed_override = cell_cfg.speed_override.min(cfg.link.speed_override);
     let dt = cell_cfg.period;
     let mut planner = match cfg.planner {
         PlannerMode::InTick => None,

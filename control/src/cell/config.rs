@@ -60,12 +60,34 @@ pub struct CellConfig {
     pub uncertainty_sigmas: f64,
     /// Largest distance between setpoint and measured joints, rad, > 0 (default 0.15).
     pub max_setpoint_lead: f64,
+    /// The controller's real speed, a fraction of the URDF velocity limits, (0, 1] (default 1;
+    /// FANUC's stock `ros_relay` moves at a fixed 20 %: 0.2). The KAREL driver ignores the
+    /// streamed velocity, so the cell must not command more than the arm will do: the SSA's
+    /// velocity bound is at most this fraction, and the setpoint leads the measured joints by
+    /// at most what the arm covers at this speed in [`SETPOINT_LEAD_TIME`] (and never more
+    /// than `max_setpoint_lead`).
+    pub speed_override: f64,
     /// Solve CFS replans inside [`Cell::step`](super::Cell::step) (default true: the study's
     /// and the paper's setting). When false the cell hands out
     /// [`PlanRequest`](crate::replan::PlanRequest)s and takes
     /// [`PlanReply`](crate::replan::PlanReply)s
     /// (module [`crate::replan`]), so a driver can plan off the real-time thread.
     pub plan_in_tick: bool,
+}
+
+/// How far ahead of the measured arm the setpoint may run, in time at the controller's real
+/// speed, s: the measured state is up to one state period old (24 ms on the KAREL driver),
+/// and one point is in flight while the next waits for its acknowledgement (about two more
+/// state periods); 0.1 s covers that with margin, so the arm is never starved of a target and
+/// never handed one far beyond where it can be within that time.
+pub const SETPOINT_LEAD_TIME: f64 = 0.1;
+
+impl CellConfig {
+    /// The setpoint's largest lead per joint, rad: `speed_override × velocity limit ×`
+    /// [`SETPOINT_LEAD_TIME`], at most `max_setpoint_lead`.
+    pub fn setpoint_lead(&self, velocity_limit: f64) -> f64 {
+        (self.speed_override * velocity_limit * SETPOINT_LEAD_TIME).min(self.max_setpoint_lead)
+    }
 }
 
 impl Default for CellConfig {
@@ -89,6 +111,7 @@ impl Default for CellConfig {
             invalid_prediction_margin: 0.05,
             uncertainty_sigmas: 2.0,
             max_setpoint_lead: 0.15,
+            speed_override: 1.0,
             plan_in_tick: true,
         }
     }
@@ -133,6 +156,7 @@ impl CellConfig {
                 Range::NON_NEGATIVE,
             ),
             ("max_setpoint_lead", self.max_setpoint_lead, Range::POSITIVE),
+            ("speed_override", self.speed_override, Range::FRACTION),
         ] {
             e.check(key, v, range);
         }

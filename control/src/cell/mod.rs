@@ -61,8 +61,8 @@ mod human;
 mod report;
 mod scoring;
 
-pub use config::CellConfig;
 use config::validate;
+pub use config::{CellConfig, SETPOINT_LEAD_TIME};
 use scoring::PredictionScorer;
 
 /// Checks a cell configuration without building a cell (the same checks as [`Cell::new`]).
@@ -216,7 +216,11 @@ impl Cell {
     ) -> Result<Self, CellError> {
         validate(&cfg)?;
         let predictor = OnlinePredictor::new(cfg.predictor, models, &cfg.predict)?;
-        let ssa = SafetyController::new(&model, cfg.ssa.clone())?;
+        // The SSA may not command more than the controller executes (its real speed).
+        let mut ssa_params = cfg.ssa.clone();
+        ssa_params.velocity_scale = ssa_params.velocity_scale.min(cfg.speed_override);
+        ssa_params.retreat_scale = ssa_params.retreat_scale.min(cfg.speed_override);
+        let ssa = SafetyController::new(&model, ssa_params)?;
         let cfs = CfsPlanner::new(&model, &workcell.obstacles, cfg.cfs.clone())?;
         let trigger = ReplanTrigger::new(cfg.replan_distance, cfg.replan_interval);
         let flange = model.flange();
@@ -539,7 +543,7 @@ impl Cell {
         let limits = self.model.limits();
         let mut sp = self.setpoint.unwrap_or(q) + u * setpoint_step;
         for j in 0..DOF {
-            let lead = self.cfg.max_setpoint_lead;
+            let lead = self.cfg.setpoint_lead(limits.velocity[j]);
             sp[j] = sp[j].clamp(q[j] - lead, q[j] + lead);
         }
         let sp = limits.clamp_command(&sp);
