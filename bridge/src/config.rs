@@ -83,6 +83,12 @@ pub struct ControllerConfig {
     /// FANUC J2/J3 coupling factor: `J3_fanuc = J3_urdf − factor·J2`, in [−10, 10]
     /// ([`J23_COUPLING`]). Default 1 (LR Mate 200iD/7L).
     pub j23_coupling: f64,
+    /// The controller's real speed, a fraction of the URDF velocity limits, in (0, 1].
+    /// Default 1. The stock KAREL `ros_relay` ignores the streamed velocity and moves at its
+    /// `move_speed` (20 %) times the pendant override: set that here (0.2) for a real
+    /// controller. The cell commands for it (`CellConfig::speed_override`); in mode `sim` the
+    /// embedded simulator moves at it.
+    pub speed_override: f64,
 }
 
 /// Allowed J2/J3 coupling factors (`controller.j23_coupling`, `serocs sim-controller
@@ -98,6 +104,7 @@ impl Default for ControllerConfig {
             state_port: 11002,
             endianness: Endianness::Big,
             j23_coupling: 1.0,
+            speed_override: 1.0,
         }
     }
 }
@@ -754,6 +761,7 @@ impl RunConfig {
             human_stale_after: self.faults.human_stale_after_s,
             human_lost_after: self.faults.human_lost_after_s,
             state_stale_after: self.faults.state_stale_after_s,
+            speed_override: self.controller.speed_override,
             ..CellConfig::default()
         };
         let p = &mut c.predict;
@@ -824,7 +832,7 @@ fn rename_keys(message: &str) -> String {
 }
 
 /// Keys an older configuration may still use, and what became of them.
-const MOVED: [(&str, &str); 6] = [
+const MOVED: [(&str, &str); 5] = [
     (
         "ssa.wrist_radius",
         "now `radii = { wrist = …, forearm = … }` in [ssa], --set ssa.radii.wrist=…",
@@ -836,11 +844,6 @@ const MOVED: [(&str, &str); 6] = [
     ("cfs.replan_distance", "now `distance` in [replan]"),
     ("cfs.replan_interval", "now `interval` in [replan]"),
     ("cfs.in_tick", "now `in_tick` in [replan]"),
-    (
-        "controller.speed_override",
-        "removed: FANUC's ros_relay ignores the velocity of a streamed point, so it slowed \
-         nothing; lower ssa.velocity_scale and cfs.velocity_scale, or the controller's override",
-    ),
 ];
 
 fn moved(key: &str) -> Option<&'static str> {
@@ -1073,11 +1076,6 @@ mod tests {
     #[test]
     fn keys_that_moved_or_went_say_so() {
         let mut c = RunConfig::default();
-        let e = c
-            .apply_override("controller.speed_override", "0.5")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("removed: FANUC's ros_relay ignores"), "{e}");
         let e = c
             .apply_override("cfs.in_tick", "true")
             .unwrap_err()

@@ -168,8 +168,8 @@ fn run_flags_and_overrides() {
         &["--set: predictor.lambda2: must be in [0, 2), got 3"],
     );
     refused(
-        &["run", "--set", "controller.speed_override=0.5"],
-        &["unknown key `speed_override`", "removed"],
+        &["run", "--set", "controller.speed_override=1.5"],
+        &["controller.speed_override", "got 1.5"],
     );
     refused(
         &["run", "--set", "rates.control_hz=nan"],

@@ -143,6 +143,7 @@ impl RunConfig {
                     initial_positions: initial,
                     byte_order,
                     conversion,
+                    speed_override: c.speed_override,
                     ..SimConfig::ephemeral()
                 };
                 let client = FanucClientConfig::new(

@@ -96,6 +96,11 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         );
     }
     k.0.check("controller.j23_coupling", ctl.j23_coupling, J23_COUPLING);
+    k.0.check(
+        "controller.speed_override",
+        ctl.speed_override,
+        Range::FRACTION,
+    );
 
     // Empty is the embedded URDF; a named file must exist (its contents are checked when the
     // model is built, by `assets::RobotAsset::load`, naming this key too).
