@@ -214,11 +214,31 @@ fn stale_tracking_grows_the_margin_then_lost_tracking_stops() {
     assert!(margins.windows(2).all(|w| w[1] >= w[0]) && margins.last().unwrap() > &0.5);
     let stopped = stopped.expect("tracking lost after 1 s");
     assert!((stopped - 1.0).abs() < 2.0 * dt, "{stopped}");
-    // Tracking returns: the robot moves again.
+    // Tracking returns: human_lost clears at once. The grown stale margin had brought the
+    // (possibly walked-in) human within ssa.d_stop, so the protective stop may hold until the
+    // real distance has stayed above d_min for ssa.resume_after_s; the robot then moves again.
     t += dt;
+    let back = t;
     let cmd = c.step(&CellInput::at(t, state(q0), obs(t, far_wrist())));
-    assert!(!cmd.hold);
     assert!(!c.telemetry().faults.is_active(fault::HUMAN_LOST));
+    let resume_after = c.config().ssa.resume_after_s;
+    let mut moved_at = (!cmd.hold).then_some(t);
+    while moved_at.is_none() && t < back + resume_after + 0.1 {
+        t += dt;
+        if !c
+            .step(&CellInput::at(t, state(q0), obs(t, far_wrist())))
+            .hold
+        {
+            moved_at = Some(t);
+        }
+    }
+    let moved_at = moved_at.expect("the robot moves again once tracking is back");
+    assert!(
+        moved_at - back <= resume_after + 2.0 * dt,
+        "moved {:.3} s after tracking returned",
+        moved_at - back
+    );
+    assert!(!c.telemetry().faults.is_active(fault::PROTECTIVE_STOP));
 }
 
 #[test]

@@ -374,7 +374,9 @@ impl Cell {
             self.in_protective_stop = true;
             self.clear_since = None;
         } else if self.in_protective_stop {
-            if d > p.d_min {
+            // Only a measured distance counts towards resuming: while no human state is
+            // known (tracking lost) the wait does not run.
+            if human && d > p.d_min {
                 let since = *self.clear_since.get_or_insert(t);
                 if t - since >= p.resume_after_s {
                     self.in_protective_stop = false;
