@@ -290,6 +290,78 @@ pub struct LinkTelemetry {
     pub reconnects: u64,
     /// Whether the controller reports motion possible (drives on, no e-stop).
     pub motion_possible: bool,
+    /// Why the arm holds for the link, when it does: the kind of the fault the session's
+    /// resumption handles now (`None` while the link is healthy and the arm may move).
+    pub fault: Option<LinkFaultKind>,
+    /// Session time the fault in `fault` began, s (0 while `fault` is `None`).
+    pub fault_since: f64,
+}
+
+/// What went wrong with the controller link: the reason the arm holds, as the session's
+/// resumption (`session::link::Resumption`), the telemetry, LCM `link_health_t`, `/diagnostics`
+/// and the session summary name it. Each has a stable numeric code (LCM `fault_kind`) and a
+/// name (docs/faults.md lists what raises each).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LinkFaultKind {
+    /// The controller answered FAILURE to a trajectory point (on FANUC: out of its joint
+    /// range); retrying the same motion would be rejected again, so it latches at once.
+    ControllerFailure,
+    /// A point's acknowledgement did not come within the ack timeout (the TP program stalled
+    /// or the network is gone).
+    AckTimeout,
+    /// A connect attempt failed: refused (no server on the port) or timed out.
+    ConnectRefused,
+    /// An established connection closed (EOF, reset, a cable pull).
+    Dropped,
+    /// The controller sent bytes that are not simple_message (or a reply that answers nothing).
+    GarbledFrame,
+    /// No state message within `state_stale_after` (or the state connection went silent).
+    StaleState,
+    /// The controller reports an e-stop.
+    EStop,
+    /// The controller reports the drives (servo power) off.
+    DrivesOff,
+}
+
+impl LinkFaultKind {
+    /// Number of kinds.
+    pub const COUNT: usize = 8;
+    /// Every kind, in code order (code = index + 1; 0 means no fault).
+    pub const ALL: [LinkFaultKind; Self::COUNT] = [
+        Self::ControllerFailure,
+        Self::AckTimeout,
+        Self::ConnectRefused,
+        Self::Dropped,
+        Self::GarbledFrame,
+        Self::StaleState,
+        Self::EStop,
+        Self::DrivesOff,
+    ];
+
+    /// The stable numeric code carried on the wire (LCM `link_health_t.fault_kind`); 0 is
+    /// reserved for "no fault".
+    pub fn code(self) -> i32 {
+        Self::ALL.iter().position(|k| *k == self).map_or(0, |i| i as i32 + 1)
+    }
+
+    /// Index into per-kind counters (`code() - 1`).
+    pub fn index(self) -> usize {
+        self.code() as usize - 1
+    }
+
+    /// The kind's name, as logs, `/diagnostics` and the summary spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ControllerFailure => "controller FAILURE",
+            Self::AckTimeout => "ack timeout",
+            Self::ConnectRefused => "connect refused",
+            Self::Dropped => "dropped connection",
+            Self::GarbledFrame => "garbled frame",
+            Self::StaleState => "stale state",
+            Self::EStop => "e-stop",
+            Self::DrivesOff => "drives off",
+        }
+    }
 }
 
 impl Telemetry {

@@ -15,7 +15,7 @@ use serocs_control::session::{
     ControllerState, MotionCommand, OperatorCommand, Session, SessionInput, TickTrigger,
 };
 use serocs_control::sim::controller_link::{
-    LinkFaultKind, LinkFaultWindow, LinkModel, SimulatedLink,
+    InjectedFault, LinkFaultWindow, LinkModel, SimulatedLink,
 };
 use serocs_control::study::{Reference, StudyConfig, TrialSpec, reference_run, run_trial};
 use serocs_control::telemetry::fault;
@@ -131,7 +131,7 @@ fn a_link_drop_holds_then_resumes_from_the_measured_arm() {
     let mut s = Session::new(f.model.clone(), &f.workcell, &f.models, cfg, None).unwrap();
     let mut model = LinkModel::as_run();
     model.faults.push(LinkFaultWindow {
-        kind: LinkFaultKind::Drop,
+        kind: InjectedFault::Drop,
         from: 1.0,
         until: 1.5,
     });

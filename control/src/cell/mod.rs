@@ -419,7 +419,8 @@ impl Cell {
             );
         };
         let q = state.q;
-        if !self.controlling {
+        let restarting = !self.controlling;
+        if restarting {
             // (Re)start: resynchronise the setpoint and replan from where the arm is.
             self.controlling = true;
             self.setpoint = Some(q);
@@ -498,7 +499,18 @@ impl Cell {
             let lead = self.cfg.max_setpoint_lead;
             sp[j] = sp[j].clamp(q[j] - lead, q[j] + lead);
         }
+        if restarting {
+            // The first setpoint of a (re)start stays within RESYNC_BOUND of the measured arm,
+            // and its velocity says how far it actually leads (no jump, no hidden lead).
+            let bound = crate::session::RESYNC_BOUND;
+            for j in 0..DOF {
+                sp[j] = sp[j].clamp(q[j] - bound, q[j] + bound);
+            }
+        }
         let sp = limits.clamp(&sp);
+        if restarting && setpoint_step > 0.0 {
+            u = (sp - q) / setpoint_step;
+        }
         self.setpoint = Some(sp);
 
         // Telemetry of the safety controller.

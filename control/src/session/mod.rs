@@ -3,7 +3,7 @@
 //!
 //! A session owns the [`Cell`] (filter, predict, plan, project), the human-input gate (every
 //! sample since the last tick, in capture order), the view of the controller link
-//! ([`link::LinkView`]: state age, velocity estimate, motion possible, the fault-clear policy),
+//! ([`link::LinkView`]: state age, velocity estimate, motion possible, the resumption after link faults),
 //! the hand-off of CFS replans to a planner elsewhere ([`crate::replan`]) and the session's
 //! safety and efficiency figures ([`metrics::SessionMetrics`]). Its driver only moves data:
 //!
@@ -13,8 +13,8 @@
 //!    │                 human samples + capture times, plan reply, timing, external faults }
 //!    ▼
 //!  Session::tick ── LinkView ── human gate ── Cell::step ── metrics
-//!    │  SessionOutput { Move(q, qd) | Stop | Hold, answers_state, clear_link_fault,
-//!    │                  plan_request, publish }  +  Session::telemetry()
+//!    │  SessionOutput { Move(q, qd) | Stop | Hold | HoldAt(q, id), answers_state,
+//!    │                  clear_link_fault, plan_request, publish }  +  Session::telemetry()
 //!    ▼
 //!  driver: command to the controller, request to the planner, telemetry to LCM/ROS/MCAP
 //! ```
@@ -41,10 +41,13 @@ use crate::metrics::{Frame, TrialMetrics};
 use crate::predict::TrainedModels;
 use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{JointVector, LinkPoses, RobotModel};
-use crate::telemetry::{Telemetry, TimingTelemetry, fault};
+use crate::telemetry::{LinkFaultKind, Telemetry, TimingTelemetry, fault};
 use crate::workcell::Workcell;
 
-pub use link::{ControllerState, LinkDecision, LinkStatus, LinkView};
+pub use link::{
+    ControllerState, LinkDecision, LinkStatus, LinkView, RESYNC_BOUND, ResumeMode, ResumePhase,
+    ResumePolicy,
+};
 pub use metrics::{EfficiencyReference, SessionMetrics};
 
 /// What started a tick.
@@ -152,6 +155,16 @@ pub enum MotionCommand {
     },
     /// The arm must hold: send STOP now (the first tick of a hold).
     Stop,
+    /// Resynchronise after a link fault (the resumption in [`link`]): clear the link's latched
+    /// fault, then stream one point at `q` (the measured joints) with zero velocity, and report
+    /// its acknowledgement by the controller as [`LinkStatus::hold_acked`] = `id`. The arm
+    /// does not move; the acknowledgement proves the controller takes points again.
+    HoldAt {
+        /// The measured joints, rad.
+        q: JointVector,
+        /// The hold point's id, echoed in [`LinkStatus::hold_acked`].
+        id: u64,
+    },
     /// The arm is already held: send nothing.
     Hold,
 }
@@ -164,7 +177,8 @@ pub struct SessionOutput {
     /// The controller state (by sequence number) this tick is the first to answer; the driver
     /// can measure its state-to-command latency from it.
     pub answers_state: Option<u64>,
-    /// Clear the link's latched fault (policy in [`link`]).
+    /// Clear the link's latched fault (the resumption in [`link`]; always together with
+    /// [`MotionCommand::HoldAt`]).
     pub clear_link_fault: bool,
     /// A replan for the planner (only with `plan_in_tick` off).
     pub plan_request: Option<PlanRequest>,
@@ -197,6 +211,8 @@ pub struct SessionSummary {
     pub event_ticks: u64,
     /// How often each fault was raised, in [`fault::NAMES`] order.
     pub faults_raised: [u64; fault::COUNT],
+    /// Link faults the resumption handled, per kind ([`LinkFaultKind::ALL`] order).
+    pub link_faults: [u64; LinkFaultKind::COUNT],
 }
 
 /// The parts a session needs before its models are ready.
@@ -302,6 +318,16 @@ impl Session {
         self.cell.is_some()
     }
 
+    /// Sets how motion resumes after link faults (`controller.resume` and its bounds).
+    pub fn set_resume_policy(&mut self, policy: ResumePolicy) {
+        self.link.set_policy(policy);
+    }
+
+    /// The view of the controller link, with its resumption state.
+    pub fn link_view(&self) -> &LinkView {
+        &self.link
+    }
+
     /// Gives the efficiency reference (eq. 12) once it is computed.
     pub fn set_reference(&mut self, reference: Arc<EfficiencyReference>) {
         self.metrics.set_reference(reference);
@@ -352,11 +378,14 @@ impl Session {
         if !publish {
             self.event_ticks += 1;
         }
-        let operator_reply = input.operator.map(|c| self.operator(c));
+        let operator_reply = input.operator.map(|c| self.operator(input.now, c));
         let link = self
             .link
             .update(input.now, input.controller.as_ref(), &input.link);
-        let holds = self.holds();
+        let holds = self.holds(link.latched);
+        let mut link_telemetry = input.link.telemetry;
+        link_telemetry.fault = link.fault.map(|(kind, _)| kind);
+        link_telemetry.fault_since = link.fault.map_or(0.0, |(_, since)| since);
         let (hold, q, qd, plan_request) = match &mut self.cell {
             Some(cell) => {
                 if let Some(reply) = &input.plan_reply {
@@ -371,7 +400,7 @@ impl Session {
                     human: None,
                     motion_possible: link.motion_possible,
                     estop: link.estop,
-                    link: input.link.telemetry,
+                    link: link_telemetry,
                     timing: input.timing,
                     external_faults: input.external_faults,
                     holds,
@@ -382,11 +411,15 @@ impl Session {
                 (cmd.hold, cmd.q, cmd.qd, cell.take_plan_request())
             }
             None => {
-                self.waiting_tick(input, &link, holds);
+                self.waiting_tick(input, &link, holds, link_telemetry);
                 (true, JointVector::zeros(), JointVector::zeros(), None)
             }
         };
-        let motion = if hold {
+        let motion = if let Some((id, q)) = link.hold_at {
+            // The resync's hold point: the arm stays where it is, nothing else is streamed.
+            self.stopped = true;
+            MotionCommand::HoldAt { q, id }
+        } else if hold {
             if self.stopped {
                 MotionCommand::Hold
             } else {
@@ -411,7 +444,7 @@ impl Session {
     }
 
     /// Carries out an operator's command.
-    fn operator(&mut self, command: OperatorCommand) -> OperatorReply {
+    fn operator(&mut self, now: f64, command: OperatorCommand) -> OperatorReply {
         let (accepted, message) = match command {
             OperatorCommand::Stop if self.operator_stop => (true, "already stopped by an operator"),
             OperatorCommand::Stop => {
@@ -423,7 +456,10 @@ impl Session {
                 (true, "resumed: motion restarts from the measured position")
             }
             OperatorCommand::Resume => (false, "not stopped by an operator: nothing to resume"),
-            OperatorCommand::ResetFault => (false, "no fault is latched"),
+            OperatorCommand::ResetFault => match self.link.reset(now) {
+                Ok(message) => (true, message),
+                Err(message) => (false, message),
+            },
         };
         OperatorReply {
             command,
@@ -433,12 +469,15 @@ impl Session {
     }
 
     /// The session-level faults that hold the arm this tick ([`crate::cell::HOLDING_FAULTS`]).
-    fn holds(&self) -> u32 {
+    fn holds(&self, latched: bool) -> u32 {
+        let mut holds = 0;
         if self.operator_stop {
-            fault::OPERATOR_STOP
-        } else {
-            0
+            holds |= fault::OPERATOR_STOP;
         }
+        if latched {
+            holds |= fault::FAULT_LATCHED;
+        }
+        holds
     }
 
     /// A metrics frame from this tick's telemetry: the measured flange against the
@@ -464,14 +503,20 @@ impl Session {
     }
 
     /// Telemetry of a tick without a cell: the measured robot, the link, and a hold.
-    fn waiting_tick(&mut self, input: &SessionInput<'_>, link: &LinkDecision, holds: u32) {
+    fn waiting_tick(
+        &mut self,
+        input: &SessionInput<'_>,
+        link: &LinkDecision,
+        holds: u32,
+        link_telemetry: crate::telemetry::LinkTelemetry,
+    ) {
         let Some(w) = self.waiting.as_deref_mut() else {
             return;
         };
         let tel = &mut self.idle_telemetry;
         tel.t = input.now;
         tel.tick += 1;
-        tel.link = input.link.telemetry;
+        tel.link = link_telemetry;
         tel.timing = input.timing;
         let mut faults =
             fault::STARTING | (input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN)) | holds;
@@ -513,6 +558,7 @@ impl Session {
             ticks: self.ticks,
             event_ticks: self.event_ticks,
             faults_raised: tel.faults.raised,
+            link_faults: self.link.resumption().counts(),
         }
     }
 }

@@ -3,8 +3,14 @@
 //! state message every `state_period` that arrives `state_latency` later, one trajectory point
 //! in flight whose acknowledgement comes `ack_latency` after the controller took it, a
 //! single-slot mailbox in front of it (a newer setpoint replaces one not yet sent, as the FANUC
-//! client's), and injected faults: connection drops (no states, commands lost, the link latches
-//! a fault and stops the arm) and acknowledgement stalls (points are not taken; states flow).
+//! client's), and the faults the FANUC link latches: a point outside the arm's limits is
+//! answered FAILURE ([`LinkFaultKind::ControllerFailure`]), a point not acknowledged within
+//! `ack_timeout` is an ack timeout, and injected connection drops ([`InjectedFault::Drop`]: no
+//! states, commands lost) and acknowledgement stalls ([`InjectedFault::AckStall`]: a point is
+//! sent but not taken; states flow). Each latched fault stops the arm and holds until the
+//! session clears it with its resync ([`MotionCommand::HoldAt`]), whose hold point is
+//! acknowledged like any other ([`LinkStatus::hold_acked`]): the study and `serocs run` share
+//! the session's resumption.
 //!
 //! [`LinkModel::ideal`] is the study's historical model: states every 24 ms with no transport
 //! delay and a point taken the tick it is offered when the controller is ready.
@@ -14,27 +20,29 @@
 use crate::motion::{JointMotion, JointSample, MotionLimits, TrajectoryPoint};
 use crate::robot::JointVector;
 use crate::session::{ControllerState, LinkStatus, MotionCommand};
-use crate::telemetry::LinkTelemetry;
+use crate::telemetry::{LinkFaultKind, LinkTelemetry};
 
 /// One injected link fault, active for `t ∈ [from, until)`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LinkFaultWindow {
     /// What fails.
-    pub kind: LinkFaultKind,
+    pub kind: InjectedFault,
     /// Start, s.
     pub from: f64,
     /// End, s.
     pub until: f64,
 }
 
-/// Kinds of injected link faults.
+/// Kinds of injected link faults (what the drill does to the link; the session sees the
+/// resulting [`LinkFaultKind`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LinkFaultKind {
+pub enum InjectedFault {
     /// Both connections drop: no states, commands lost; the link latches a fault and the
     /// controller stops the arm (the KAREL relay stops when its socket closes).
     Drop,
-    /// The controller stops acknowledging points (the TP program stalls): no point is taken,
-    /// states keep coming.
+    /// The controller stops acknowledging points (the TP program stalls): a point sent is not
+    /// taken until the stall ends, states keep coming; past `ack_timeout` the link latches an
+    /// ack timeout.
     AckStall,
 }
 
@@ -48,6 +56,9 @@ pub struct LinkModel {
     /// Time from the controller taking a point to its acknowledgement reaching the driver, s;
     /// the next point waits for it.
     pub ack_latency: f64,
+    /// A point not acknowledged this long after it was sent latches an ack timeout, s (the
+    /// FANUC client's `ack_timeout`).
+    pub ack_timeout: f64,
     /// Speed override of the controller, (0, 1].
     pub speed_override: f64,
     /// A setpoint the controller could not take at its tick waits in the one-slot mailbox and
@@ -65,6 +76,7 @@ impl LinkModel {
             state_period: 0.024,
             state_latency: 0.0,
             ack_latency: 0.0,
+            ack_timeout: 2.0,
             speed_override: 1.0,
             mailbox: false,
             faults: Vec::new(),
@@ -85,6 +97,9 @@ impl LinkModel {
     }
 }
 
+/// A point with the hold-point id it carries, if it is one.
+type Point = (JointVector, Option<u64>);
+
 /// The simulated controller and its link (see the module documentation).
 #[derive(Debug, Clone)]
 pub struct SimulatedLink {
@@ -97,17 +112,22 @@ pub struct SimulatedLink {
     /// States sampled but not yet delivered (at most a few: latency ≪ period is expected;
     /// one slot is kept, a newer sample replaces it).
     in_transit: Option<(ControllerState, f64)>,
-    mailbox: Option<JointVector>,
-    /// A point was taken; its ack arrives at this time.
-    ack_due: Option<f64>,
-    fault_latched: bool,
+    mailbox: Option<Point>,
+    /// A point was taken; its ack (with its hold id) arrives at this time.
+    ack_due: Option<(f64, Option<u64>)>,
+    /// A point sent during an ack stall, not taken yet, and when it was sent.
+    stalled: Option<(Point, f64)>,
+    fault: Option<LinkFaultKind>,
+    faults_latched: u64,
+    hold_acked: Option<u64>,
     was_down: bool,
     counters: LinkTelemetry,
     last_sample_at: Option<f64>,
 }
 
 impl SimulatedLink {
-    /// An arm at rest at `q0` behind a link of `cfg`.
+    /// An arm at rest at `q0` behind a link of `cfg`; `limits` are the controller's (a point
+    /// outside them is answered FAILURE).
     pub fn new(cfg: LinkModel, limits: MotionLimits, q0: JointVector) -> Self {
         let mut arm = JointMotion::new(limits, q0);
         arm.set_speed_override(cfg.speed_override);
@@ -119,14 +139,17 @@ impl SimulatedLink {
             in_transit: None,
             mailbox: None,
             ack_due: None,
-            fault_latched: false,
+            stalled: None,
+            fault: None,
+            faults_latched: 0,
+            hold_acked: None,
             was_down: false,
             counters: LinkTelemetry::default(),
             last_sample_at: None,
         }
     }
 
-    fn active(&self, t: f64, kind: LinkFaultKind) -> bool {
+    fn active(&self, t: f64, kind: InjectedFault) -> bool {
         self.cfg
             .faults
             .iter()
@@ -138,17 +161,26 @@ impl SimulatedLink {
         self.arm.sample()
     }
 
+    /// The link latches `kind`: STOP, the point in flight and the mailbox are lost (the FANUC
+    /// client drops the connection and reconnects).
+    fn latch(&mut self, kind: LinkFaultKind) {
+        if self.fault.is_none() {
+            self.fault = Some(kind);
+            self.faults_latched += 1;
+        }
+        self.arm.stop();
+        self.mailbox = None;
+        self.ack_due = None;
+        self.stalled = None;
+    }
+
     /// Advances the link to `now` before the session's tick: samples and delivers states,
     /// delivers acknowledgements and sends the mailbox's point when the controller is ready.
     pub fn poll(&mut self, now: f64) {
-        let down = self.active(now, LinkFaultKind::Drop);
+        let down = self.active(now, InjectedFault::Drop);
         if down && !self.was_down {
-            // The connection drops: the link latches a fault, the relay stops the arm, a
-            // point in flight and the mailbox are lost.
-            self.fault_latched = true;
-            self.arm.stop();
-            self.mailbox = None;
-            self.ack_due = None;
+            // The connection drops: the link latches a fault, the relay stops the arm.
+            self.latch(LinkFaultKind::Dropped);
             self.in_transit = None;
         }
         if !down && self.was_down {
@@ -182,22 +214,32 @@ impl SimulatedLink {
             self.delivered = Some(state);
             self.in_transit = None;
         }
-        if let Some(at) = self.ack_due
+        if let Some((point, sent_at)) = self.stalled {
+            if !self.active(now, InjectedFault::AckStall) {
+                self.stalled = None;
+                self.take(now, point);
+            } else if now - sent_at >= self.cfg.ack_timeout - 1e-12 {
+                self.counters.ack_timeouts += 1;
+                self.latch(LinkFaultKind::AckTimeout);
+                self.counters.reconnects += 1;
+            }
+        }
+        if let Some((at, hold)) = self.ack_due
             && now >= at - 1e-12
         {
             self.ack_due = None;
-            self.counters.points_acked += 1;
+            self.acked(hold);
         }
         self.send_mailbox(now);
     }
 
     /// The driver's report for the session's tick at `now`.
     pub fn report(&self, now: f64) -> (Option<ControllerState>, LinkStatus) {
-        let up = !self.active(now, LinkFaultKind::Drop);
+        let up = !self.active(now, InjectedFault::Drop);
         let mut telemetry = self.counters;
         telemetry.connected = up;
-        telemetry.motion_possible = up && !self.fault_latched;
-        telemetry.point_in_flight = self.ack_due.is_some();
+        telemetry.motion_possible = up && self.fault.is_none();
+        telemetry.point_in_flight = self.ack_due.is_some() || self.stalled.is_some();
         telemetry.state_age = self
             .delivered
             .map_or(f64::MAX, |s| (now - s.received_at).max(0.0));
@@ -206,31 +248,44 @@ impl SimulatedLink {
             LinkStatus {
                 motion_connected: up,
                 state_connected: up,
-                fault_latched: self.fault_latched,
+                fault_latched: self.fault.is_some(),
+                fault_kind: self.fault,
+                faults_latched: self.faults_latched,
+                hold_acked: self.hold_acked,
                 telemetry,
             },
         )
     }
 
-    /// Takes the session's output at `now`: a setpoint into the mailbox, a stop, or a request
-    /// to clear the latched fault.
+    /// Takes the session's output at `now`: a setpoint into the mailbox, a stop, or the
+    /// resync (clear the latched fault, then the hold point).
     pub fn command(&mut self, now: f64, motion: &MotionCommand, clear_fault: bool) {
-        if clear_fault && !self.active(now, LinkFaultKind::Drop) {
-            self.fault_latched = false;
+        let down = self.active(now, InjectedFault::Drop);
+        if clear_fault && !down {
+            self.fault = None;
         }
         match *motion {
             MotionCommand::Move { q, .. } => {
                 // A latched or dropped link takes no setpoint, not even into the mailbox.
-                if self.fault_latched || self.active(now, LinkFaultKind::Drop) {
+                if self.fault.is_some() || down {
                     return;
                 }
                 if self.cfg.mailbox {
-                    self.mailbox = Some(q);
+                    self.mailbox = Some((q, None));
                     self.send_mailbox(now);
                 } else if self.can_send(now) {
                     // No mailbox: a setpoint the controller cannot take now is dropped.
-                    self.send(now, q);
+                    self.send(now, (q, None));
                 }
+            }
+            MotionCommand::HoldAt { q, id } => {
+                // The hold point always waits for the controller (the session waits for its
+                // acknowledgement, whatever the mailbox model).
+                if self.fault.is_some() || down {
+                    return;
+                }
+                self.mailbox = Some((q, Some(id)));
+                self.send_mailbox(now);
             }
             MotionCommand::Stop => {
                 self.mailbox = None;
@@ -241,30 +296,52 @@ impl SimulatedLink {
     }
 
     /// The controller takes a point now: the link is up and unfaulted, no acknowledgement is
-    /// outstanding, the TP is not stalled and the arm is ready for the next point.
+    /// outstanding and the arm is ready for the next point.
     fn can_send(&self, now: f64) -> bool {
         self.ack_due.is_none()
-            && !self.fault_latched
-            && !self.active(now, LinkFaultKind::Drop)
-            && !self.active(now, LinkFaultKind::AckStall)
+            && self.stalled.is_none()
+            && self.fault.is_none()
+            && !self.active(now, InjectedFault::Drop)
             && self.arm.ready_for_next()
     }
 
     /// Sends the mailbox's setpoint when the controller takes one.
     fn send_mailbox(&mut self, now: f64) {
         if self.can_send(now)
-            && let Some(q) = self.mailbox.take()
+            && let Some(point) = self.mailbox.take()
         {
-            self.send(now, q);
+            self.send(now, point);
         }
     }
 
-    fn send(&mut self, now: f64, q: JointVector) {
-        // A point outside the limits is refused by the model, as the controller would.
-        if self.arm.set_target(TrajectoryPoint::at(q)).is_ok() && self.cfg.ack_latency > 0.0 {
-            self.ack_due = Some(now + self.cfg.ack_latency);
+    /// A point on the wire: stalled, or taken now.
+    fn send(&mut self, now: f64, point: Point) {
+        if self.active(now, InjectedFault::AckStall) {
+            self.stalled = Some((point, now));
         } else {
-            self.counters.points_acked += 1;
+            self.take(now, point);
+        }
+    }
+
+    /// The controller takes a point: a point outside its limits is answered FAILURE (the
+    /// controller disconnects next and the client reconnects), else the arm moves to it and
+    /// its ack follows after the latency.
+    fn take(&mut self, now: f64, (q, hold): Point) {
+        if self.arm.set_target(TrajectoryPoint::at(q)).is_err() {
+            self.counters.points_rejected += 1;
+            self.latch(LinkFaultKind::ControllerFailure);
+            self.counters.reconnects += 1;
+        } else if self.cfg.ack_latency > 0.0 {
+            self.ack_due = Some((now + self.cfg.ack_latency, hold));
+        } else {
+            self.acked(hold);
+        }
+    }
+
+    fn acked(&mut self, hold: Option<u64>) {
+        self.counters.points_acked += 1;
+        if hold.is_some() {
+            self.hold_acked = hold;
         }
     }
 
@@ -291,7 +368,7 @@ mod tests {
     }
 
     /// A link of `cfg` with one injected fault, its arm at rest at 0.
-    fn link_with(mut cfg: LinkModel, kind: LinkFaultKind, from: f64, until: f64) -> SimulatedLink {
+    fn link_with(mut cfg: LinkModel, kind: InjectedFault, from: f64, until: f64) -> SimulatedLink {
         cfg.faults.push(LinkFaultWindow { kind, from, until });
         SimulatedLink::new(cfg, MotionLimits::lrmate200id7l(), q(0.0))
     }
@@ -339,7 +416,7 @@ mod tests {
 
     #[test]
     fn a_drop_latches_a_fault_stops_the_arm_and_needs_a_clear() {
-        let mut l = link_with(LinkModel::ideal(), LinkFaultKind::Drop, 0.1, 0.2);
+        let mut l = link_with(LinkModel::ideal(), InjectedFault::Drop, 0.1, 0.2);
         l.poll(0.0);
         l.command(0.0, &move_to(0.5), false);
         l.poll(0.15);
@@ -358,7 +435,7 @@ mod tests {
 
     #[test]
     fn an_ack_stall_takes_no_point() {
-        let mut l = link_with(LinkModel::as_run(), LinkFaultKind::AckStall, 0.0, 0.1);
+        let mut l = link_with(LinkModel::as_run(), InjectedFault::AckStall, 0.0, 0.1);
         l.poll(0.0);
         l.command(0.0, &move_to(0.5), false);
         assert_eq!(l.arm.target(), None);
