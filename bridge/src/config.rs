@@ -83,6 +83,20 @@ pub struct ControllerConfig {
     /// FANUC J2/J3 coupling factor: `J3_fanuc = J3_urdf − factor·J2`, in [−10, 10]
     /// ([`J23_COUPLING`]). Default 1 (LR Mate 200iD/7L).
     pub j23_coupling: f64,
+    /// How motion resumes after a link fault: `auto` (bounded retries, then latch) or
+    /// `operator` (every fault latches until `reset_fault`). Default `auto`
+    /// (docs/faults.md).
+    pub resume: ResumeSetting,
+}
+
+/// `controller.resume` (the session's [`serocs_control::session::ResumeMode`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ResumeSetting {
+    /// Retry with a bounded count and backoff, then latch.
+    Auto,
+    /// Latch every link fault: an operator resets it.
+    Operator,
 }
 
 /// Allowed J2/J3 coupling factors (`controller.j23_coupling`, `serocs sim-controller
@@ -98,6 +112,7 @@ impl Default for ControllerConfig {
             state_port: 11002,
             endianness: Endianness::Big,
             j23_coupling: 1.0,
+            resume: ResumeSetting::Auto,
         }
     }
 }
@@ -504,7 +519,32 @@ pub struct RunConfig {
     pub faults: FaultsConfig,
     /// `[run]`.
     pub run: RunSection,
+    /// `[sim]`: the embedded simulated controller (mode `sim`).
+    pub sim: SimSection,
 }
+
+/// `[sim]`: how the embedded simulated controller differs from the URDF's arm, to rehearse a
+/// real controller's behaviour.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimSection {
+    /// The fraction of each joint's URDF range the simulated controller accepts, around the
+    /// start pose, in (0, 1] ([`JOINT_RANGE_SCALE`]): below 1 it behaves as a controller with
+    /// user soft limits tighter than the URDF, answering FAILURE to a point outside them.
+    /// Default 1.
+    pub joint_range_scale: f64,
+}
+
+impl Default for SimSection {
+    fn default() -> Self {
+        Self {
+            joint_range_scale: 1.0,
+        }
+    }
+}
+
+/// Allowed `sim.joint_range_scale`.
+pub const JOINT_RANGE_SCALE: Range = Range::new(Bound::Exclusive(0.0), Bound::Inclusive(1.0));
 
 /// A configuration problem; the message names the key and, for files, where it is.
 #[derive(Debug, thiserror::Error)]

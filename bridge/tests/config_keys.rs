@@ -76,6 +76,8 @@ fn alternative(key: &str, dirs: &Dirs) -> Option<(Vec<String>, String)> {
         "controller.state_port" => with(&["controller.mode=fanuc"], "12002"),
         "controller.endianness" => plain("little"),
         "controller.j23_coupling" => plain("0.0"),
+        "controller.resume" => plain("\"operator\""),
+        "sim.joint_range_scale" => plain("0.5"),
         "human.source" => plain("ros"),
         "human.topic" => plain("/vision/wrist"),
         "human.frame" => plain("world"),

@@ -341,7 +341,10 @@ impl LinkFaultKind {
     /// The stable numeric code carried on the wire (LCM `link_health_t.fault_kind`); 0 is
     /// reserved for "no fault".
     pub fn code(self) -> i32 {
-        Self::ALL.iter().position(|k| *k == self).map_or(0, |i| i as i32 + 1)
+        Self::ALL
+            .iter()
+            .position(|k| *k == self)
+            .map_or(0, |i| i as i32 + 1)
     }
 
     /// Index into per-kind counters (`code() - 1`).

@@ -10,8 +10,8 @@ use serocs_control::motion::MotionLimits;
 use serocs_control::predict::PredictorKind;
 use serocs_control::robot::JointVector;
 use serocs_control::session::{
-    MotionCommand, OperatorCommand, RESYNC_BOUND, ResumeMode, ResumePolicy, Session,
-    SessionInput, SessionOutput,
+    MotionCommand, OperatorCommand, RESYNC_BOUND, ResumeMode, ResumePolicy, Session, SessionInput,
+    SessionOutput,
 };
 use serocs_control::sim::controller_link::{
     InjectedFault, LinkFaultWindow, LinkModel, SimulatedLink,
@@ -193,7 +193,10 @@ fn after_an_ack_stall_the_first_point_starts_at_the_measured_arm() {
                 moving_before |= (q - measured.unwrap()).amax() > 1e-3 || qd.amax() > 0.0;
             }
             MotionCommand::HoldAt { q, .. } if t > 2.0 => {
-                assert!((q - measured.unwrap()).amax() < 1e-12, "at the measured arm");
+                assert!(
+                    (q - measured.unwrap()).amax() < 1e-12,
+                    "at the measured arm"
+                );
                 hold_point.get_or_insert(t);
             }
             MotionCommand::Move { q, qd } if hold_point.is_some() && first_after.is_none() => {
@@ -208,14 +211,20 @@ fn after_an_ack_stall_the_first_point_starts_at_the_measured_arm() {
     }
     assert!(moving_before, "the arm was moving when the stall began");
     let hold_at = hold_point.expect("a hold point was commanded");
-    assert!((4.0..4.5).contains(&hold_at), "after the ack timeout: {hold_at}");
+    assert!(
+        (4.0..4.5).contains(&hold_at),
+        "after the ack timeout: {hold_at}"
+    );
     assert_eq!(
         s.summary().link_faults[LinkFaultKind::AckTimeout.index()],
         1
     );
     let (q, qd, measured) = first_after.expect("motion resumed");
     let lead = (q - measured).amax();
-    assert!(lead <= RESYNC_BOUND + 1e-12, "first point {lead} rad from the arm");
+    assert!(
+        lead <= RESYNC_BOUND + 1e-12,
+        "first point {lead} rad from the arm"
+    );
     assert!(
         (q - measured - qd * dt).amax() < 1e-9,
         "the velocity field says how far the point leads: {:?} vs {:?}",

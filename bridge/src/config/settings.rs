@@ -9,10 +9,13 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use nalgebra::Vector3;
-use serocs_control::motion::JointVector;
+use serocs_control::motion::{DOF, JointVector};
+use serocs_control::session::{ResumeMode, ResumePolicy};
 use serocs_control::sim::sensing::SensorParams;
 
-use super::{ConfigError, ControllerMode, Endianness, HumanSource, Issue, RunConfig};
+use super::{
+    ConfigError, ControllerMode, Endianness, HumanSource, Issue, ResumeSetting, RunConfig,
+};
 use crate::assets::ModelSource;
 use crate::fanuc::client::FanucClientConfig;
 use crate::fanuc::codec::ByteOrder;
@@ -33,6 +36,8 @@ pub struct ControllerLink {
     /// (loopback, port 0: the kernel picks); connect to the ones the started simulator
     /// reports, with [`ControllerLink::client_for`].
     pub client: FanucClientConfig,
+    /// How the session resumes after a link fault (`controller.resume`).
+    pub resume: ResumePolicy,
 }
 
 impl ControllerLink {
@@ -139,12 +144,19 @@ impl RunConfig {
         };
         let (sim, mut client) = match c.mode {
             ControllerMode::Sim => {
-                let sim = SimConfig {
+                let mut sim = SimConfig {
                     initial_positions: initial,
                     byte_order,
                     conversion,
                     ..SimConfig::ephemeral()
                 };
+                // `sim.joint_range_scale`: soft limits around the start pose.
+                let scale = self.sim.joint_range_scale;
+                for j in 0..DOF {
+                    let q0 = initial[j].clamp(sim.limits.lower[j], sim.limits.upper[j]);
+                    sim.limits.lower[j] = q0 - scale * (q0 - sim.limits.lower[j]);
+                    sim.limits.upper[j] = q0 + scale * (sim.limits.upper[j] - q0);
+                }
                 let client = FanucClientConfig::new(
                     SocketAddr::new(sim.bind, sim.motion_port),
                     SocketAddr::new(sim.bind, sim.state_port),
@@ -167,7 +179,23 @@ impl RunConfig {
         };
         client.byte_order = byte_order;
         client.motion.conversion = conversion;
-        Ok(ControllerLink { sim, client })
+        Ok(ControllerLink {
+            sim,
+            client,
+            resume: self.resume_policy(),
+        })
+    }
+
+    /// How the session resumes after a link fault: `controller.resume` with the documented
+    /// bounds (docs/faults.md).
+    pub fn resume_policy(&self) -> ResumePolicy {
+        ResumePolicy {
+            mode: match self.controller.resume {
+                ResumeSetting::Auto => ResumeMode::Auto,
+                ResumeSetting::Operator => ResumeMode::Operator,
+            },
+            ..ResumePolicy::default()
+        }
     }
 
     /// The human source.

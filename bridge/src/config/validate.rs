@@ -11,7 +11,7 @@ use serocs_control::params::{ParamErrors, Range};
 
 use super::{
     CHUNK_SIZE_KIB, CONTROL_HZ, ControllerMode, DURATION_S, FLUSH_INTERVAL_S, HumanSource,
-    J23_COUPLING, RECORD_QUEUE, RunConfig,
+    J23_COUPLING, JOINT_RANGE_SCALE, RECORD_QUEUE, RunConfig,
 };
 
 /// One problem with one key.
@@ -96,6 +96,11 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         );
     }
     k.0.check("controller.j23_coupling", ctl.j23_coupling, J23_COUPLING);
+    k.0.check(
+        "sim.joint_range_scale",
+        c.sim.joint_range_scale,
+        JOINT_RANGE_SCALE,
+    );
 
     // Empty is the embedded URDF; a named file must exist (its contents are checked when the
     // model is built, by `assets::RobotAsset::load`, naming this key too).

@@ -21,6 +21,10 @@ use std::sync::{Arc, Mutex};
 use std::thread::{self, JoinHandle};
 use std::time::{Duration, Instant};
 
+use serocs_control::motion::JointVector;
+use serocs_control::telemetry::LinkFaultKind;
+
+use crate::log_limit::Throttles;
 use crate::rt::stats::Histogram;
 use crate::sync::lock;
 
@@ -91,6 +95,10 @@ struct Shared {
     /// The newest setpoint, when it was handed over, and the arrival of the state it was the
     /// first answer to (for [`FanucClient::state_to_wire`]).
     mailbox: Mutex<Option<(JointCommand, Instant, Option<Instant>)>>,
+    /// A resync: clear the fault, then the hold point (joints, id) handed over at the instant.
+    resync: Mutex<Option<(JointVector, u64, Instant)>>,
+    /// One log line per fault kind per second, from the I/O threads.
+    fault_log: Mutex<FaultLog>,
     replaced_in_mailbox: AtomicU64,
     dropped_before_connect: AtomicU64,
     stop: AtomicBool,
@@ -117,6 +125,49 @@ struct StateShared {
     connected: bool,
     last_error: Option<(LinkError, Instant)>,
     counts: (u64, u64, u64, u64),
+}
+
+/// Logs each link error once, with its reason, at most one line per kind per second (a
+/// controller refusing every point at the control rate must not flood the log or `/rosout`).
+/// Called from the client's I/O threads only, never from the control loop.
+struct FaultLog {
+    throttles: Throttles<{ LinkFaultKind::COUNT }>,
+    /// The last error logged per port (the same error, seen again, is not new).
+    last: [Option<LinkError>; 2],
+}
+
+impl Default for FaultLog {
+    fn default() -> Self {
+        Self {
+            throttles: Throttles::new(crate::log_limit::DEFAULT_INTERVAL),
+            last: [None; 2],
+        }
+    }
+}
+
+impl FaultLog {
+    /// Logs `error` on `port` unless it is the one already logged; `latched` says whether the
+    /// link latched it (the robot holds) or only retries.
+    fn note(&mut self, port: Port, error: Option<LinkError>, latched: bool) {
+        let slot = &mut self.last[port as usize];
+        if error == *slot {
+            return;
+        }
+        *slot = error;
+        let Some(e) = error else { return };
+        let kind = e.kind();
+        if let Some(held_back) = self.throttles.check(kind.index(), Instant::now()) {
+            if latched {
+                tracing::warn!(
+                    held_back,
+                    "FANUC link fault ({}): {e}; the robot holds until the session resynchronises",
+                    kind.name()
+                );
+            } else {
+                tracing::warn!(held_back, "FANUC link ({}): {e}; retrying", kind.name());
+            }
+        }
+    }
 }
 
 /// The FANUC simple_message client. See the [module documentation](self).
@@ -244,6 +295,16 @@ impl FanucClient {
         self.wake();
     }
 
+    /// The session's resync after a fault: clears the latched fault and streams one point at
+    /// `q` (the measured joints) with zero velocity; its acknowledgement by the controller is
+    /// reported as [`LinkHealth::hold_acked`] = `id`. Replaces an unsent setpoint. Never
+    /// blocks.
+    pub fn resync(&self, q: JointVector, id: u64) {
+        lock(&self.shared.mailbox).take();
+        *lock(&self.shared.resync) = Some((q, id, Instant::now()));
+        self.wake();
+    }
+
     /// Clears the latched fault (see [`LinkHealth::fault`]) so setpoints are streamed again.
     pub fn clear_fault(&self) {
         self.shared.clear_fault.store(true, Ordering::Release);
@@ -342,10 +403,21 @@ fn motion_thread(
             point_in_flight: link.point_in_flight(),
             fault: link.fault(),
             last_error: link.last_error(),
+            hold_acked: link.hold_acked(),
             counters: link.counters(),
             ..LinkHealth::default()
         };
         guard.1 = error_at;
+        drop(guard);
+        let mut log = lock(&shared.fault_log);
+        match link.fault() {
+            Some(f) => log.note(Port::Motion, Some(f), true),
+            None => log.note(
+                Port::Motion,
+                link.last_error().filter(|_| !link.is_connected()),
+                false,
+            ),
+        }
     };
     while !shared.shutdown.load(Ordering::Acquire) {
         hold_off(&shared);
@@ -454,6 +526,17 @@ fn run_connection(
         let now = Instant::now();
         if shared.clear_fault.swap(false, Ordering::AcqRel) {
             link.clear_fault();
+        }
+        if let Some((q, id, stamp)) = lock(&shared.resync).take() {
+            if stamp >= connected_at {
+                link.set_hold_point(stamp, q, id);
+            } else {
+                // Asked for before this connection existed: the session sees the new fault
+                // (the drop in between) and resynchronises again.
+                shared
+                    .dropped_before_connect
+                    .fetch_add(1, Ordering::Relaxed);
+            }
         }
         if let Some((command, stamp, from_state)) = lock(&shared.mailbox).take() {
             if stamp >= connected_at {
@@ -574,6 +657,12 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
         {
             st.last_error = Some((e, now));
         }
+        lock(&shared.fault_log).note(
+            Port::State,
+            link.last_error()
+                .filter(|_| !link.is_connected() || link.wants_disconnect()),
+            false,
+        );
         st.counts = link.counts();
     };
     while !shared.shutdown.load(Ordering::Acquire) {

@@ -3,6 +3,8 @@
 use std::io;
 use std::time::Duration;
 
+use serocs_control::telemetry::LinkFaultKind;
+
 use super::codec::DecodeError;
 
 /// Which of the two KAREL connections.
@@ -67,6 +69,20 @@ pub enum LinkError {
     StateSilent,
 }
 
+impl LinkError {
+    /// The kind the session's resumption, the telemetry and the summary report.
+    pub fn kind(&self) -> LinkFaultKind {
+        match self {
+            Self::ConnectFailed { .. } => LinkFaultKind::ConnectRefused,
+            Self::Disconnected { .. } => LinkFaultKind::Dropped,
+            Self::Decode { .. } | Self::UnexpectedReply { .. } => LinkFaultKind::GarbledFrame,
+            Self::AckTimeout { .. } => LinkFaultKind::AckTimeout,
+            Self::Rejected { .. } => LinkFaultKind::ControllerFailure,
+            Self::StateSilent => LinkFaultKind::StaleState,
+        }
+    }
+}
+
 /// Counters of the link since the client started.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LinkCounters {
@@ -96,6 +112,8 @@ pub struct LinkCounters {
     pub status_messages: u64,
     /// Frames that did not decode (either connection).
     pub decode_errors: u64,
+    /// Faults the motion link latched (each needs a clear before streaming resumes).
+    pub faults_latched: u64,
 }
 
 /// The health of the link at one instant. `Copy`, fixed size: telemetry can embed it.
@@ -114,6 +132,11 @@ pub struct LinkHealth {
     pub fault: Option<LinkError>,
     /// The most recent error on either connection, latched or not.
     pub last_error: Option<LinkError>,
+    /// The id of the newest hold point ([`MotionLink::set_hold_point`]) the controller
+    /// acknowledged.
+    ///
+    /// [`MotionLink::set_hold_point`]: super::motion_link::MotionLink::set_hold_point
+    pub hold_acked: Option<u64>,
     /// Counters.
     pub counters: LinkCounters,
 }

@@ -16,6 +16,10 @@
 //! is sent (on this connection if it is still usable, else first thing on the next one), the
 //! connection is dropped, and no setpoint is streamed until [`MotionLink::clear_fault`]. After
 //! a reconnect nothing from before is resent: the slot is emptied and sequences restart at 0.
+//!
+//! **Hold points.** The session resumes after a fault only once the controller has
+//! acknowledged a point at the measured position ([`MotionLink::set_hold_point`], reported by
+//! [`MotionLink::hold_acked`]): a TCP connect alone does not prove the controller takes points.
 
 use std::time::{Duration, Instant};
 
@@ -74,6 +78,8 @@ impl Default for MotionLinkConfig {
 struct InFlight {
     sequence: i32,
     sent_at: Instant,
+    /// The hold point's id, when this point is one.
+    hold: Option<u64>,
 }
 
 /// The motion connection state machine. See the [module documentation](self).
@@ -85,6 +91,9 @@ pub struct MotionLink {
     /// Requests sent and not yet answered, oldest first: a point, possibly followed by a STOP.
     awaiting: [Option<InFlight>; 2],
     slot: Option<(JointCommand, Instant)>,
+    /// The slot's point is the hold point with this id.
+    slot_hold: Option<u64>,
+    hold_acked: Option<u64>,
     stop_pending: bool,
     drop_requested: bool,
     next_sequence: i32,
@@ -103,6 +112,8 @@ impl MotionLink {
             ever_connected: false,
             awaiting: [None; 2],
             slot: None,
+            slot_hold: None,
+            hold_acked: None,
             stop_pending: false,
             drop_requested: false,
             next_sequence: 0,
@@ -162,9 +173,32 @@ impl MotionLink {
             self.counters.setpoints_dropped += 1;
             return;
         }
+        self.slot_hold = None;
         if self.slot.replace((command, now)).is_some() {
             self.counters.setpoints_replaced += 1;
         }
+    }
+
+    /// Clears the latched fault and streams a hold point at `q` (the measured joints, zero
+    /// velocity), the session's resync after a fault; its acknowledgement is reported as
+    /// [`hold_acked`](Self::hold_acked) = `id`. Dropped (and counted) while disconnected.
+    pub fn set_hold_point(&mut self, now: Instant, q: JointVector, id: u64) {
+        self.clear_fault();
+        self.set_command(
+            now,
+            JointCommand {
+                positions: q,
+                velocities: Some(JointVector::zeros()),
+            },
+        );
+        if self.slot.is_some() {
+            self.slot_hold = Some(id);
+        }
+    }
+
+    /// The id of the newest hold point the controller acknowledged.
+    pub fn hold_acked(&self) -> Option<u64> {
+        self.hold_acked
     }
 
     /// Stops the arm: STOP_TRAJECTORY is sent as soon as the connection allows, the unsent
@@ -210,6 +244,9 @@ impl MotionLink {
         match self.awaiting[0] {
             Some(f) if f.sequence == sequence => {
                 self.counters.acks += 1;
+                if f.hold.is_some() {
+                    self.hold_acked = f.hold;
+                }
                 self.awaiting = [self.awaiting[1], None];
             }
             _ => self.fail(LinkError::UnexpectedReply {
@@ -235,7 +272,7 @@ impl MotionLink {
         }
         if self.stop_pending && self.awaiting[1].is_none() {
             self.stop_pending = false;
-            self.push_awaiting(special_seq::STOP_TRAJECTORY, now);
+            self.push_awaiting(special_seq::STOP_TRAJECTORY, now, None);
             self.counters.stops_sent += 1;
             return Some(Message::stop_trajectory());
         }
@@ -243,12 +280,13 @@ impl MotionLink {
             return None;
         }
         let (command, stamp) = self.slot.take()?;
+        let hold = self.slot_hold.take();
         if now.saturating_duration_since(stamp) > self.config.max_setpoint_age {
             self.counters.setpoints_dropped += 1;
             return None;
         }
         let point = self.encode_point(&command, stamp);
-        self.push_awaiting(point.sequence, now);
+        self.push_awaiting(point.sequence, now, hold);
         self.counters.points_sent += 1;
         Some(Message::trajectory_point(point))
     }
@@ -309,6 +347,7 @@ impl MotionLink {
         self.last_error = Some(error);
         if self.fault.is_none() {
             self.fault = Some(error);
+            self.counters.faults_latched += 1;
         }
         // Stop the arm: on this connection if it still works, else on the next one.
         self.stop_pending = true;
@@ -325,10 +364,11 @@ impl MotionLink {
         self.awaiting = [None; 2];
     }
 
-    fn push_awaiting(&mut self, sequence: i32, now: Instant) {
+    fn push_awaiting(&mut self, sequence: i32, now: Instant, hold: Option<u64>) {
         let f = Some(InFlight {
             sequence,
             sent_at: now,
+            hold,
         });
         if self.awaiting[0].is_none() {
             self.awaiting[0] = f;
@@ -565,5 +605,43 @@ mod tests {
         let p = point(l.poll_transmit(t0));
         assert_eq!(p.joints[0], MotionLimits::lrmate200id7l().upper[0] as f32);
         assert_eq!(l.counters().setpoints_clamped, 1);
+    }
+
+    #[test]
+    fn a_hold_point_clears_the_fault_and_its_ack_is_reported() {
+        let (mut l, t0) = connected();
+        l.set_command(t0, cmd(0.1));
+        point(l.poll_transmit(t0));
+        l.handle_timeout(t0 + Duration::from_secs(2));
+        assert_eq!(l.counters().faults_latched, 1);
+        let t1 = t0 + Duration::from_secs(3);
+        l.on_disconnected(
+            t1,
+            LinkError::Disconnected {
+                port: Port::Motion,
+                kind: std::io::ErrorKind::ConnectionAborted,
+            },
+        );
+        l.on_connected(t1);
+        let q = JointVector::from([0.3, 0.2, 0.1, 0.0, 0.0, 0.0]);
+        l.set_hold_point(t1, q, 7);
+        assert!(l.fault().is_none());
+        // The STOP owed to the fault goes first, then the hold point at q with zero speed.
+        let stop = point(l.poll_transmit(t1));
+        assert_eq!(stop.sequence, special_seq::STOP_TRAJECTORY);
+        assert!(l.poll_transmit(t1).is_none(), "behind the STOP's ack");
+        l.on_message(t1, &reply(special_seq::STOP_TRAJECTORY, ReplyCode::Success));
+        let p = point(l.poll_transmit(t1));
+        assert_eq!(p.joints[0], 0.3);
+        assert_eq!(p.velocity, 0.0);
+        assert_eq!(l.hold_acked(), None, "sent, not acknowledged");
+        l.on_message(t1, &reply(p.sequence, ReplyCode::Success));
+        assert_eq!(l.hold_acked(), Some(7));
+        // An ordinary point's ack does not count as a hold point's.
+        l.set_command(t1, cmd(0.2));
+        let p = point(l.poll_transmit(t1));
+        l.on_message(t1, &reply(p.sequence, ReplyCode::Success));
+        assert_eq!(l.hold_acked(), Some(7));
+        assert_eq!(l.counters().faults_latched, 1);
     }
 }

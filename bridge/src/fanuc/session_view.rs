@@ -43,6 +43,9 @@ pub fn session_view(
         motion_connected: health.motion_connected,
         state_connected: health.state_connected,
         fault_latched: health.fault.is_some(),
+        fault_kind: health.fault.map(|e| e.kind()),
+        faults_latched: health.counters.faults_latched,
+        hold_acked: health.hold_acked,
         telemetry: link_telemetry(health, state),
     };
     (controller, status)

@@ -27,6 +27,9 @@ pub fn link_telemetry(health: &LinkHealth, state: Option<&RobotStateSample>) -> 
             && state
                 .and_then(|s| s.status)
                 .is_some_and(|s| s.motion_possible == TriState::True),
+        // The session's resumption fills these in (it knows why the arm holds).
+        fault: None,
+        fault_since: 0.0,
     }
 }
 

@@ -226,6 +226,9 @@ impl TelemetryMessages {
                 points_rejected: sat(t.link.points_rejected),
                 reconnects: sat(t.link.reconnects),
                 motion_possible: t.link.motion_possible,
+                fault_kind: t.link.fault.map_or(0, |k| k.code()),
+                fault_name: t.link.fault.map_or("", |k| k.name()).to_string(),
+                fault_since: t.link.fault_since,
             },
         }
     }

@@ -365,16 +365,26 @@ pub fn diagnostics(
         ],
     );
     let l = &t.link;
+    let link_message = match (l.fault, l.connected) {
+        (Some(kind), _) if t.faults.is_active(fault::FAULT_LATCHED) => {
+            format!("latched: {} (reset_fault to resume)", kind.name())
+        }
+        (Some(kind), _) => format!("holding: {}", kind.name()),
+        (None, true) => "connected".to_string(),
+        (None, false) => "disconnected".to_string(),
+    };
     let link = status(
-        if l.connected { S::OK } else { S::ERROR },
-        "controller link",
-        if l.connected {
-            "connected"
+        if l.fault.is_some() || !l.connected {
+            S::ERROR
         } else {
-            "disconnected"
+            S::OK
         },
+        "controller link",
+        &link_message,
         hw,
         vec![
+            kv("fault_kind", l.fault.map_or("none", |k| k.name())),
+            kv("fault_since_s", l.fault_since),
             kv("connected", l.connected),
             kv("motion_possible", l.motion_possible),
             kv("state_age_s", l.state_age),

@@ -644,7 +644,11 @@ mod tests {
         fn resync(&mut self, d: &LinkDecision) -> u64 {
             let (id, q) = d.hold_at.expect("a hold point");
             assert!(d.clear_fault);
-            assert_eq!(q, JointVector::repeat(0.5), "the hold point is the measured arm");
+            assert_eq!(
+                q,
+                JointVector::repeat(0.5),
+                "the hold point is the measured arm"
+            );
             self.link.fault_latched = false;
             self.link.fault_kind = None;
             id

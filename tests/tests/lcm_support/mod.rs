@@ -224,6 +224,9 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         points_rejected: 1,
         reconnects: 0,
         motion_possible: true,
+        fault_kind: 1,
+        fault_name: "controller FAILURE".into(),
+        fault_since: 4.5,
     };
     let input = HumanInput {
         utime: 1_765_000_000_000_000,
@@ -280,6 +283,7 @@ m = faults_t(); m.utime = 10; m.tick = 11; m.active = 4; m.n_kinds = 3
 m.names = ["link_lost", "estop", "human_stale"]; m.raised = [0, 1, 5]; out['faults_t'] = m
 m = link_health_t(); m.utime = 20; m.tick = 21; m.connected = True; m.state_age = 0.002; m.point_in_flight = True
 m.points_acked = 1000; m.ack_timeouts = 2; m.points_rejected = 1; m.reconnects = 0; m.motion_possible = True
+m.fault_kind = 1; m.fault_name = "controller FAILURE"; m.fault_since = 4.5
 out['link_health_t'] = m
 m = human_input_t(); m.utime = 1765000000000000; m.wrist = v(0.8, 0.0, 0.3); m.has_elbow = False
 m.elbow = v(0.0, 0.0, 0.0); m.action = human_input_t.ACTION_UNKNOWN; out['human_input_t'] = m

@@ -158,6 +158,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         Some(m) => Session::new(model.clone(), &workcell, m, cell_cfg.clone(), None)?,
         None => Session::waiting_for_models(model.clone(), &workcell, cell_cfg.clone(), None)?,
     };
+    session.set_resume_policy(cfg.resume_policy());
     let background =
         setup::start_background(&model, &workcell, &cell_cfg, &cfg, trained, args.quiet)?;
 
@@ -321,8 +322,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             operator: None,
         });
 
-        // The session's decisions, carried out.
-        if out.clear_link_fault {
+        // The session's decisions, carried out (a resync's fault clear is part of HoldAt).
+        if out.clear_link_fault && !matches!(out.motion, MotionCommand::HoldAt { .. }) {
             client.clear_fault();
         }
         if let Some(request) = out.plan_request {
@@ -331,6 +332,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         match out.motion {
             MotionCommand::Stop => client.stop(),
             MotionCommand::Hold => {}
+            MotionCommand::HoldAt { q, id } => client.resync(q, id),
             MotionCommand::Move { q, qd } => {
                 let command = JointCommand {
                     positions: q,

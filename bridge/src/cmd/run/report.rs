@@ -6,8 +6,8 @@ use serocs_bridge::fanuc::client::FanucClient;
 use serocs_bridge::planner_thread::PlannerThread;
 use serocs_bridge::rt::cpu::{self, ThreadCpu};
 use serocs_control::predict::PredictorKind;
-use serocs_control::session::Session;
-use serocs_control::telemetry::{Telemetry, fault};
+use serocs_control::session::{ResumePhase, Session};
+use serocs_control::telemetry::{LinkFaultKind, Telemetry, fault};
 
 use super::LoopStats;
 
@@ -81,6 +81,30 @@ pub(super) fn summary(
             .filter(|(_, n)| *n > 0)
             .map(|(name, n)| format!("{name}×{n}"))
             .collect::<Vec<_>>()
+    );
+    let link_faults: Vec<String> = LinkFaultKind::ALL
+        .iter()
+        .zip(s.link_faults)
+        .filter(|(_, n)| *n > 0)
+        .map(|(kind, n)| format!("{}×{n}", kind.name()))
+        .collect();
+    let resumption = session.link_view().resumption();
+    println!(
+        "  link faults by kind [{}]; resume {}, now {}",
+        link_faults.join(", "),
+        resumption.policy().mode.name(),
+        match resumption.phase() {
+            ResumePhase::Running { .. } => "running".to_string(),
+            ResumePhase::Backoff { .. } | ResumePhase::Resync { .. } => "resuming".to_string(),
+            ResumePhase::Latched => format!(
+                "LATCHED ({}): reset_fault to resume",
+                session
+                    .telemetry()
+                    .link
+                    .fault
+                    .map_or("unknown", |k| k.name())
+            ),
+        }
     );
     for line in drill.summary() {
         println!("  fault drill {line}");
