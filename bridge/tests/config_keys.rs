@@ -77,6 +77,8 @@ fn alternative(key: &str, dirs: &Dirs) -> Option<(Vec<String>, String)> {
         "controller.endianness" => plain("little"),
         "controller.j23_coupling" => plain("0.0"),
         "controller.speed_override" => plain("0.2"),
+        "controller.resume" => plain("\"operator\""),
+        "sim.joint_range_scale" => plain("0.5"),
         "human.source" => plain("ros"),
         "human.topic" => plain("/vision/wrist"),
         "human.frame" => plain("world"),

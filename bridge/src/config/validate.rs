@@ -11,7 +11,7 @@ use serocs_control::params::{Bound, ParamErrors, Range};
 
 use super::{
     CHUNK_SIZE_KIB, CONTROL_HZ, ControllerMode, DURATION_S, FLUSH_INTERVAL_S, HumanSource,
-    J23_COUPLING, RECORD_QUEUE, RunConfig,
+    J23_COUPLING, JOINT_RANGE_SCALE, RECORD_QUEUE, RunConfig,
 };
 
 /// One problem with one key.
@@ -100,6 +100,11 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         "controller.speed_override",
         ctl.speed_override,
         Range::FRACTION,
+    );
+    k.0.check(
+        "sim.joint_range_scale",
+        c.sim.joint_range_scale,
+        JOINT_RANGE_SCALE,
     );
 
     // Empty is the embedded URDF; a named file must exist (its contents are checked when the
