@@ -45,6 +45,15 @@ pub struct Telemetry {
     pub faults: FaultTelemetry,
     /// Health of the controller link, filled by the driver.
     pub link: LinkTelemetry,
+    /// Sequence number of this record among the published ones (deadline ticks), from 1: what
+    /// LCM's `tick` carries, so a consumer sees one step per record. `tick` also counts the
+    /// event ticks that answer a controller state between deadlines and are not published;
+    /// a skipped deadline is counted in [`TimingTelemetry::deadline_misses`], not as a gap.
+    pub record: u64,
+    /// Unix time, in nanoseconds, of session time 0 as the driver reported it
+    /// (`Session::set_unix_origin_ns`), so publishers can give Unix (ROS, LCM) times; 0 when
+    /// the session runs in virtual time (the study), whose times then start at the epoch.
+    pub unix_origin_ns: i64,
 }
 
 /// The human as the cell sees it.
@@ -116,6 +125,13 @@ pub struct RobotTelemetry {
     pub task_phase: u32,
     /// Completed passes of the whole fetching task.
     pub task_cycles: u32,
+    /// Sequence number of the controller state `q` comes from (the driver's counter, see
+    /// `session::ControllerState::seq`); 0 before the first state. Publishers send the
+    /// measured joints once per new value (a new controller state), not once per tick.
+    pub state_seq: u64,
+    /// When the driver received that state, on the session clock, s (0 before the first).
+    /// The stamp of the published joint states, so they carry the state's time, not the tick's.
+    pub state_received_at: f64,
 }
 
 /// The current CFS plan.
@@ -331,6 +347,8 @@ impl Telemetry {
                 target_distance: 0.0,
                 task_phase: 0,
                 task_cycles: 0,
+                state_seq: 0,
+                state_received_at: 0.0,
             },
             plan: PlanTelemetry {
                 revision: 0,
@@ -359,7 +377,16 @@ impl Telemetry {
             timing: TimingTelemetry::default(),
             faults: FaultTelemetry::default(),
             link: LinkTelemetry::default(),
+            record: 0,
+            unix_origin_ns: 0,
         }
+    }
+
+    /// Unix time of session time `t` (s), in nanoseconds, from [`Telemetry::unix_origin_ns`];
+    /// saturates rather than wraps for times no clock reaches, and maps NaN to the origin.
+    pub fn unix_ns(&self, t: f64) -> i64 {
+        // `as` saturates out-of-range floats and maps NaN to 0.
+        self.unix_origin_ns.saturating_add((t * 1e9).round() as i64)
     }
 }
 

@@ -118,6 +118,50 @@ fn a_state_event_between_deadlines_answers_the_state_without_publishing() {
     let summary = s.summary();
     assert_eq!((summary.ticks, summary.event_ticks), (3, 1));
     assert_eq!(s.metrics().frames, 2, "event ticks are not metric frames");
+    let tel = s.telemetry();
+    assert_eq!(
+        (tel.tick, tel.record),
+        (3, 2),
+        "the event tick is counted as a tick, but the published records step by one"
+    );
+    assert_eq!((tel.robot.state_seq, tel.robot.state_received_at), (2, 0.003));
+}
+
+#[test]
+fn records_carry_the_unix_origin_and_number_one_per_published_tick() {
+    let f = fixture();
+    let cfg = CellConfig {
+        predictor: PredictorKind::NoPrediction,
+        ..CellConfig::default()
+    };
+    let mut s = Session::waiting_for_models(f.model.clone(), &f.workcell, cfg, None).unwrap();
+    let origin = 1_765_000_000_123_456_789;
+    s.set_unix_origin_ns(origin);
+    let q0 = f.workcell.task.idle.q;
+    let mut records = Vec::new();
+    for k in 0..12u64 {
+        let t = k as f64 * 0.004;
+        let trigger = if k % 2 == 0 {
+            TickTrigger::Deadline
+        } else {
+            TickTrigger::StateEvent
+        };
+        let out = s.tick(&SessionInput {
+            trigger,
+            ..SessionInput::at(t, Some(state(k / 2 + 1, t, q0)), &[])
+        });
+        if k == 6 {
+            s.install_models(&f.models).unwrap();
+        }
+        if out.publish {
+            records.push(s.telemetry().record);
+        }
+    }
+    assert_eq!(records, (1..=6).collect::<Vec<_>>(), "through install_models too");
+    let tel = s.telemetry();
+    assert_eq!(tel.unix_origin_ns, origin);
+    assert_eq!(tel.unix_ns(1.5), origin + 1_500_000_000);
+    assert_eq!(tel.robot.state_seq, 6);
 }
 
 #[test]

@@ -259,6 +259,11 @@ impl Cell {
         &self.telemetry
     }
 
+    /// The record, for the session's own fields (record number, clock origin, state).
+    pub(crate) fn telemetry_mut(&mut self) -> &mut Telemetry {
+        &mut self.telemetry
+    }
+
     /// The plan in force.
     pub fn plan(&self) -> &Plan {
         self.cfs.current()
@@ -339,6 +344,10 @@ impl Cell {
         self.telemetry.t = earlier.t;
         self.telemetry.faults = earlier.faults;
         self.telemetry.human.observations = earlier.human.observations;
+        self.telemetry.record = earlier.record;
+        self.telemetry.unix_origin_ns = earlier.unix_origin_ns;
+        self.telemetry.robot.state_seq = earlier.robot.state_seq;
+        self.telemetry.robot.state_received_at = earlier.robot.state_received_at;
     }
 
     /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).

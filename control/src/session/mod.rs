@@ -223,6 +223,10 @@ pub struct Session {
     fallbacks: u64,
     ticks: u64,
     event_ticks: u64,
+    /// Records published so far ([`Telemetry::record`]).
+    records: u64,
+    /// Unix time of session time 0, ns ([`Telemetry::unix_origin_ns`]).
+    unix_origin_ns: i64,
 }
 
 impl Session {
@@ -275,7 +279,16 @@ impl Session {
             fallbacks: 0,
             ticks: 0,
             event_ticks: 0,
+            records: 0,
+            unix_origin_ns: 0,
         }
+    }
+
+    /// Tells the session the Unix time, in nanoseconds, of its time 0, so every telemetry
+    /// record can be converted to the lab's clock ([`Telemetry::unix_ns`]): LCM `utime` and ROS
+    /// stamps are Unix time. A driver in virtual time (the study) leaves it at 0.
+    pub fn set_unix_origin_ns(&mut self, origin_ns: i64) {
+        self.unix_origin_ns = origin_ns;
     }
 
     /// Builds the cell with the predictor `models` once they are ready. The telemetry counters
@@ -397,6 +410,7 @@ impl Session {
             self.stopped = false;
             MotionCommand::Move { q, qd }
         };
+        self.stamp(input, publish);
         if publish {
             self.score(input);
         }
@@ -407,6 +421,25 @@ impl Session {
             plan_request,
             publish,
             operator_reply,
+        }
+    }
+
+    /// The session's own fields of the record: the controller state the measured joints come
+    /// from, the clock origin and, on a published tick, the record's number.
+    fn stamp(&mut self, input: &SessionInput<'_>, publish: bool) {
+        if publish {
+            self.records += 1;
+        }
+        let (records, origin) = (self.records, self.unix_origin_ns);
+        let tel = match &mut self.cell {
+            Some(c) => c.telemetry_mut(),
+            None => &mut self.idle_telemetry,
+        };
+        tel.record = records;
+        tel.unix_origin_ns = origin;
+        if let Some(s) = &input.controller {
+            tel.robot.state_seq = s.seq;
+            tel.robot.state_received_at = s.received_at;
         }
     }
 
