@@ -22,5 +22,6 @@ pub mod record_session;
 pub mod report;
 pub mod ros1;
 pub mod rt;
+pub mod sentinel;
 pub mod shutdown;
 mod sync;

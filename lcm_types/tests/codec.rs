@@ -186,7 +186,7 @@ proptest! {
             n_points: n as i32, n_joints: j as i32,
             q: (0..n).map(|p| (0..j).map(|k| f(p * 8 + k)).collect()).collect(),
             flange: (0..n).map(|p| Vec3 { x: f(p), y: f(p + 1), z: f(p + 2) }).collect(),
-            converged: true, iterations: 4, cost: f(7), replanned: false, replans: 2,
+            converged: true, iterations: 4, cost: f(7), replanned: false, replans: 2, t_cell: 0.5,
         };
         let bytes = plan.encode().unwrap();
         prop_assert_eq!(bytes.len(), plan.encoded_size());

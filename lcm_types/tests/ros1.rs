@@ -161,6 +161,7 @@ fn plan_strategy() -> impl Strategy<Value = Plan> {
                 cost: -0.25,
                 replanned: !conv,
                 replans: 9,
+                t_cell: 1.25,
             })
     })
 }

@@ -28,7 +28,7 @@ pub mod url;
 pub use eventlog::{Event, EventLogReader, EventLogWriter};
 pub use publisher::{Batch, LcmPublisher, PublisherConfig, PublisherStats, PublisherStatsHandle};
 pub use subscriber::{HumanInputSubscriber, SubscriberStats};
-pub use telemetry::{HumanSample, TelemetryMessages, channel};
+pub use telemetry::{Channels, HumanSample, MappingNames, TelemetryMessages, channel};
 pub use transport::{Lcm, LcmReceiver, LcmSender, Message, PublishError, ReceiveStats};
 pub use url::{DEFAULT_URL, LcmUrl, UrlError};
 
@@ -62,7 +62,19 @@ impl LcmPublisher<Telemetry> {
         config: PublisherConfig,
         joint_names: &[String],
     ) -> std::io::Result<Self> {
-        let names = joint_names.to_vec();
+        let names = telemetry::MappingNames {
+            joints: joint_names.to_vec(),
+            ..Default::default()
+        };
+        Self::spawn_telemetry_named(config, names)
+    }
+
+    /// Starts a telemetry publisher with a full configuration and the robot's joint and link
+    /// names and the cell's channels (what `serocs run` uses).
+    pub fn spawn_telemetry_named(
+        config: PublisherConfig,
+        names: telemetry::MappingNames,
+    ) -> std::io::Result<Self> {
         Self::spawn(
             config,
             Box::new(

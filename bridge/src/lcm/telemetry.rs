@@ -1,8 +1,15 @@
 //! The one place that maps the cell's [`Telemetry`] record to serocs' LCM messages and channels,
 //! and the human input channel back to observations.
 //!
-//! Times: `utime` is the cell time of the tick in microseconds (the cell's own clock, which the
-//! driver starts at 0), not the Unix epoch; the `.lcmlog` event timestamps carry wall-clock time.
+//! Times (docs/lcm.md, "whose time"): `utime` is the Unix time of the tick in microseconds, as
+//! LCM tools expect (the session's Unix origin, [`Telemetry::unix_origin_ns`], plus the tick's
+//! session time); the cell's own clock, which starts at 0 with the session and is the clock of
+//! `plan_t.t0`, is `t_cell` in `timing_t` and `plan_t`. `tick` is the record's number among the
+//! published records ([`Telemetry::record`]): it steps by one per record. The `.lcmlog` event
+//! timestamps are the publisher's wall-clock send times.
+//!
+//! No field carries a non-finite value: the cell's infinities become the sentinels of
+//! [`crate::sentinel`] (documented in the `.lcm` files).
 
 use nalgebra::Vector3;
 use serocs_control::telemetry::{MAX_PLAN_POINTS, MAX_PREDICTION_STEPS, Telemetry, fault};
@@ -13,6 +20,7 @@ use serocs_lcm_types::serocs::{
 };
 
 use super::publisher::{Batch, PublisherStats};
+use crate::sentinel;
 
 /// Channel names, one per message.
 pub mod channel {
@@ -53,12 +61,55 @@ pub mod channel {
     ];
 }
 
+/// The channel names of one cell: [`channel`]'s names behind `lcm.channel_prefix`, so two
+/// cells (`CELL1_`, `CELL2_`) share one LCM network without mixing their telemetry, human
+/// input or commands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Channels {
+    /// The published channels, in [`channel::PUBLISHED`] order.
+    pub published: [&'static str; 10],
+    /// The human input channel ([`channel::HUMAN_INPUT`] behind the prefix).
+    pub human_input: &'static str,
+}
+
+impl Default for Channels {
+    fn default() -> Self {
+        Self {
+            published: channel::PUBLISHED,
+            human_input: channel::HUMAN_INPUT,
+        }
+    }
+}
+
+impl Channels {
+    /// The names behind `prefix` (empty: [`channel`]'s names). A prefixed name is made once
+    /// and kept for the process (11 short strings per distinct prefix): the publisher's
+    /// [`Batch`] holds `'static` names so that publishing a record never allocates one.
+    pub fn prefixed(prefix: &str) -> Self {
+        if prefix.is_empty() {
+            return Self::default();
+        }
+        Self {
+            published: channel::PUBLISHED.map(|c| Self::name(prefix, c)),
+            human_input: Self::name(prefix, channel::HUMAN_INPUT),
+        }
+    }
+
+    fn name(prefix: &str, channel: &str) -> &'static str {
+        Box::leak(format!("{prefix}{channel}").into_boxed_str())
+    }
+}
+
 fn v3(v: &Vector3<f64>) -> Vec3 {
     Vec3 {
-        x: v.x,
-        y: v.y,
-        z: v.z,
+        x: sentinel::finite(v.x),
+        y: sentinel::finite(v.y),
+        z: sentinel::finite(v.z),
     }
+}
+
+fn fin(x: f64) -> f64 {
+    sentinel::finite(x)
 }
 
 fn utime(t: f64) -> i64 {
@@ -102,8 +153,11 @@ pub struct TelemetryMessages {
 impl TelemetryMessages {
     /// Maps one record. `joint_names` come from the robot model (URDF chain order, the order
     /// of the joint vectors); `lcm` are the publisher's counters, published in `timing_t`.
+    /// `safety_t.closest_link_name` is empty; [`with_link_names`](Self::with_link_names)
+    /// names the link.
     pub fn from_telemetry(t: &Telemetry, joint_names: &[String], lcm: &PublisherStats) -> Self {
-        let (ut, tick) = (utime(t.t), sat(t.tick));
+        let ut = t.unix_ns(t.t).div_euclid(1000);
+        let tick = sat(t.record);
         let h = &t.human;
         let p = &t.prediction;
         let m = p.horizon.min(MAX_PREDICTION_STEPS);
@@ -121,7 +175,7 @@ impl TelemetryMessages {
                 has_elbow: h.elbow.is_some(),
                 elbow: h.elbow.as_ref().map(v3).unwrap_or_default(),
                 action: sat32(h.action),
-                age: h.age,
+                age: sentinel::age(h.age),
                 observations: sat(h.observations),
                 rejected: sat(h.rejected),
             },
@@ -131,20 +185,20 @@ impl TelemetryMessages {
                 filtered: h.wrist_filtered.is_some(),
                 wrist: h.wrist_filtered.as_ref().map(v3).unwrap_or_default(),
                 velocity: v3(&h.velocity),
-                margin: h.margin,
+                margin: fin(h.margin),
             },
             prediction: Prediction {
                 utime: ut,
                 tick,
                 predictor: p.predictor.to_string(),
                 valid: p.valid,
-                step: p.step,
+                step: fin(p.step),
                 horizon: m as i32,
                 points: p.points[..m].iter().map(v3).collect(),
                 has_uncertainty: p.has_uncertainty,
-                std_dev: p.std_dev[..m].to_vec(),
+                std_dev: p.std_dev[..m].iter().copied().map(fin).collect(),
                 has_realised_error: p.realised_error.is_some(),
-                realised_error: p.realised_error.unwrap_or(0.0),
+                realised_error: fin(p.realised_error.unwrap_or(0.0)),
             },
             robot_state: RobotState {
                 utime: ut,
@@ -153,11 +207,11 @@ impl TelemetryMessages {
                 joint_names: (0..dof)
                     .map(|i| joint_names.get(i).cloned().unwrap_or_default())
                     .collect(),
-                q: r.q.to_vec(),
-                qd: r.qd.to_vec(),
-                state_age: r.state_age,
+                q: r.q.map(fin).to_vec(),
+                qd: r.qd.map(fin).to_vec(),
+                state_age: sentinel::age(r.state_age),
                 flange: v3(&r.flange),
-                target_distance: r.target_distance,
+                target_distance: fin(r.target_distance),
                 task_phase: sat32(r.task_phase),
                 task_cycles: sat32(r.task_cycles),
             },
@@ -165,30 +219,31 @@ impl TelemetryMessages {
                 utime: ut,
                 tick,
                 n_joints: dof as i32,
-                q: r.q_cmd.to_vec(),
-                qd: r.qd_cmd.to_vec(),
+                q: r.q_cmd.map(fin).to_vec(),
+                qd: r.qd_cmd.map(fin).to_vec(),
             },
             plan: Plan {
                 utime: ut,
                 tick,
                 revision: sat(plan.revision),
-                t0: plan.t0,
-                dt: plan.dt,
+                t0: fin(plan.t0),
+                dt: fin(plan.dt),
                 n_points: n as i32,
                 n_joints: dof as i32,
-                q: plan.q[..n].iter().map(|j| j.to_vec()).collect(),
+                q: plan.q[..n].iter().map(|j| j.map(fin).to_vec()).collect(),
                 flange: plan.flange[..n].iter().map(v3).collect(),
                 converged: plan.converged,
                 iterations: sat32(plan.iterations),
-                cost: plan.cost,
+                cost: fin(plan.cost),
                 replanned: plan.replanned,
                 replans: sat(plan.replans),
+                t_cell: fin(t.t),
             },
             safety: Safety {
                 utime: ut,
                 tick,
-                phi_max: s.phi_max,
-                min_distance: s.min_distance,
+                phi_max: sentinel::phi(s.phi_max),
+                min_distance: sentinel::distance(s.min_distance),
                 active_constraints: sat32(s.active_constraints),
                 intervened: s.intervened,
                 fallback: s.fallback,
@@ -196,16 +251,19 @@ impl TelemetryMessages {
                 closest_human: v3(&s.closest_human),
                 closest_link: sat32(s.closest_link),
                 interventions: sat(s.interventions),
+                closest_link_name: String::new(),
             },
             timing: Timing {
                 utime: ut,
                 tick,
-                period: t.timing.period,
-                compute: t.timing.compute,
-                jitter: t.timing.jitter,
+                period: fin(t.timing.period),
+                compute: fin(t.timing.compute),
+                jitter: fin(t.timing.jitter),
                 deadline_misses: sat(t.timing.deadline_misses),
                 lcm_dropped: sat(lcm.queue.dropped),
                 lcm_send_errors: sat(lcm.errors),
+                t_cell: fin(t.t),
+                tick_count: sat(t.tick),
             },
             faults: Faults {
                 utime: ut,
@@ -219,7 +277,7 @@ impl TelemetryMessages {
                 utime: ut,
                 tick,
                 connected: t.link.connected,
-                state_age: t.link.state_age,
+                state_age: sentinel::age(t.link.state_age),
                 point_in_flight: t.link.point_in_flight,
                 points_acked: sat(t.link.points_acked),
                 ack_timeouts: sat(t.link.ack_timeouts),
@@ -230,29 +288,61 @@ impl TelemetryMessages {
         }
     }
 
+    /// Names `safety_t.closest_link_name` from the robot model's chain link names
+    /// (`RobotModel::link_names`, indexed by `closest_link`), when a human is known.
+    pub fn with_link_names(mut self, link_names: &[String]) -> Self {
+        if self.safety.min_distance != sentinel::NO_HUMAN_DISTANCE {
+            let i = usize::try_from(self.safety.closest_link).ok();
+            if let Some(name) = i.and_then(|i| link_names.get(i)) {
+                self.safety.closest_link_name = name.clone();
+            }
+        }
+        self
+    }
+
     /// Encodes every message for its channel, in [`channel::PUBLISHED`] order.
     pub fn encode_into(&self, batch: &mut Batch) -> Result<(), EncodeError> {
-        batch.push(channel::HUMAN, &self.human)?;
-        batch.push(channel::HUMAN_FILTERED, &self.human_state)?;
-        batch.push(channel::PREDICTION, &self.prediction)?;
-        batch.push(channel::ROBOT_STATE, &self.robot_state)?;
-        batch.push(channel::ROBOT_COMMAND, &self.robot_command)?;
-        batch.push(channel::PLAN, &self.plan)?;
-        batch.push(channel::SAFETY, &self.safety)?;
-        batch.push(channel::TIMING, &self.timing)?;
-        batch.push(channel::FAULTS, &self.faults)?;
-        batch.push(channel::LINK, &self.link)
+        self.encode_on(&Channels::default(), batch)
     }
+
+    /// Encodes every message for its channel among `channels` (a cell's prefixed names).
+    pub fn encode_on(&self, channels: &Channels, batch: &mut Batch) -> Result<(), EncodeError> {
+        let c = &channels.published;
+        batch.push(c[0], &self.human)?;
+        batch.push(c[1], &self.human_state)?;
+        batch.push(c[2], &self.prediction)?;
+        batch.push(c[3], &self.robot_state)?;
+        batch.push(c[4], &self.robot_command)?;
+        batch.push(c[5], &self.plan)?;
+        batch.push(c[6], &self.safety)?;
+        batch.push(c[7], &self.timing)?;
+        batch.push(c[8], &self.faults)?;
+        batch.push(c[9], &self.link)
+    }
+}
+
+/// What the telemetry mapping needs besides the record: names from the robot model and the
+/// cell's channel names.
+#[derive(Debug, Clone, Default)]
+pub struct MappingNames {
+    /// Joint names, URDF chain order (the order of the record's joint vectors).
+    pub joints: Vec<String>,
+    /// Chain link names, root first (`RobotModel::link_names`), for `closest_link_name`.
+    pub links: Vec<String>,
+    /// The channels to publish on.
+    pub channels: Channels,
 }
 
 /// Maps and encodes one record (what the telemetry publisher's thread runs per record).
 pub fn encode_telemetry(
     t: &Telemetry,
-    joint_names: &[String],
+    names: &MappingNames,
     lcm: &PublisherStats,
     batch: &mut Batch,
 ) -> Result<(), EncodeError> {
-    TelemetryMessages::from_telemetry(t, joint_names, lcm).encode_into(batch)
+    TelemetryMessages::from_telemetry(t, &names.joints, lcm)
+        .with_link_names(&names.links)
+        .encode_on(&names.channels, batch)
 }
 
 /// One human sample received from a tracker over LCM.
@@ -332,7 +422,8 @@ mod tests {
     fn record() -> Telemetry {
         let mut t = Telemetry::empty("lr-rls");
         t.t = 12.345678;
-        t.tick = 1543;
+        t.tick = 2003;
+        t.record = 1543;
         t.human.elbow = Some(Vector3::new(1.0, -0.1, 0.4));
         t.human.action = 2;
         t.prediction.horizon = 5;
@@ -356,7 +447,12 @@ mod tests {
         };
         let names: Vec<String> = (1..=6).map(|i| format!("joint_{i}")).collect();
         let m = TelemetryMessages::from_telemetry(&record(), &names, &stats);
-        assert_eq!((m.human.utime, m.human.tick), (12_345_678, 1543));
+        assert_eq!(
+            (m.human.utime, m.human.tick, m.timing.tick_count),
+            (12_345_678, 1543, 2003),
+            "without an origin utime is the session time; tick is the record number"
+        );
+        assert_eq!((m.timing.t_cell, m.plan.t_cell), (12.345678, 12.345678));
         assert!(m.human.has_elbow && m.human.action == 2);
         assert_eq!(m.prediction.horizon, 5);
         assert_eq!(
@@ -384,13 +480,77 @@ mod tests {
         assert_eq!(m.faults.raised[2], 1);
         assert_eq!(m.faults.names[9], "lcm_down");
         assert_eq!(m.timing.lcm_send_errors, 3);
-        assert!(m.safety.min_distance.is_infinite());
+        assert_eq!(m.safety.min_distance, Safety::NO_HUMAN_DISTANCE);
+        assert_eq!(m.safety.phi_max, Safety::NO_HUMAN_PHI);
+        assert_eq!((m.human.age, m.robot_state.state_age), (-1.0, -1.0));
         let mut batch = Batch::default();
         m.encode_into(&mut batch).unwrap();
         let chans: Vec<_> = batch.iter().map(|(c, _)| c).collect();
         assert_eq!(chans, channel::PUBLISHED);
         let (_, plan_bytes) = batch.iter().nth(5).unwrap();
         assert_eq!(Plan::decode(plan_bytes).unwrap(), m.plan);
+    }
+
+    #[test]
+    fn utime_is_unix_microseconds_of_the_tick() {
+        let mut t = record();
+        t.unix_origin_ns = 1_765_000_000_000_000_000;
+        let m = TelemetryMessages::from_telemetry(&t, &[], &PublisherStats::default());
+        assert_eq!(m.timing.utime, 1_765_000_000_000_000 + 12_345_678);
+        assert_eq!(m.link.utime, m.timing.utime, "one time for every message of a tick");
+        assert_eq!(m.timing.t_cell, 12.345678, "the cell's own clock stays");
+    }
+
+    #[test]
+    fn the_sentinels_are_the_documented_constants_and_nothing_is_non_finite() {
+        assert_eq!(Safety::NO_HUMAN_DISTANCE, sentinel::NO_HUMAN_DISTANCE);
+        assert_eq!(Safety::NO_HUMAN_PHI, sentinel::NO_HUMAN_PHI);
+        // Every float the cell could leave non-finite, poisoned.
+        let mut t = record();
+        t.human.margin = f64::NAN;
+        t.robot.q[1] = f64::INFINITY;
+        t.robot.qd_cmd[0] = f64::NAN;
+        t.plan.cost = f64::INFINITY;
+        t.plan.q[3][3] = f64::NAN;
+        t.prediction.std_dev[0] = f64::INFINITY;
+        t.prediction.points[0].x = f64::NAN;
+        t.safety.closest_robot.z = f64::NEG_INFINITY;
+        t.timing.jitter = f64::NAN;
+        t.link.state_age = f64::INFINITY;
+        let m = TelemetryMessages::from_telemetry(&t, &[], &PublisherStats::default());
+        let mut batch = Batch::default();
+        m.encode_into(&mut batch).unwrap();
+        // Decode each message back and look at every double it carries through its Debug
+        // form: no `NaN` and no `inf` anywhere.
+        let text = format!("{m:?}");
+        assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+        assert_eq!(m.link.state_age, sentinel::NO_AGE);
+    }
+
+    #[test]
+    fn a_prefix_renames_every_channel_and_the_link_gets_its_urdf_name() {
+        let c = Channels::prefixed("CELL2_");
+        assert_eq!(c.published[3], "CELL2_SEROCS_ROBOT_STATE");
+        assert_eq!(c.human_input, "CELL2_SEROCS_HUMAN_INPUT");
+        assert_eq!(Channels::prefixed(""), Channels::default());
+        let mut t = record();
+        t.safety.min_distance = 0.3;
+        t.safety.closest_link = 3;
+        let links: Vec<String> = (0..7).map(|i| format!("link_{i}")).collect();
+        let names = MappingNames {
+            joints: vec![],
+            links: links.clone(),
+            channels: c,
+        };
+        let mut batch = Batch::default();
+        encode_telemetry(&t, &names, &PublisherStats::default(), &mut batch).unwrap();
+        let chans: Vec<_> = batch.iter().map(|(c, _)| c).collect();
+        assert!(chans.iter().all(|c| c.starts_with("CELL2_SEROCS_")), "{chans:?}");
+        let (_, bytes) = batch.iter().nth(6).unwrap();
+        assert_eq!(Safety::decode(bytes).unwrap().closest_link_name, "link_3");
+        let far = TelemetryMessages::from_telemetry(&record(), &[], &PublisherStats::default())
+            .with_link_names(&links);
+        assert_eq!(far.safety.closest_link_name, "", "no human, no closest link");
     }
 
     #[test]

@@ -104,6 +104,7 @@ pub fn plan(n: usize) -> Plan {
         cost: 3.25,
         replanned: false,
         replans: 4,
+        t_cell: 1.5,
     }
 }
 
@@ -120,6 +121,7 @@ def make_plan(n):
         v = vec3_t(); v.x = i / 1000.0; v.y = i * -0.001; v.z = 0.5
         m.flange.append(v)
     m.converged = True; m.iterations = 12; m.cost = 3.25; m.replanned = False; m.replans = 4
+    m.t_cell = 1.5
     return m
 "#;
 
@@ -194,6 +196,7 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         closest_human: v(0.9, 0.0, 0.3),
         closest_link: 5,
         interventions: 40,
+        closest_link_name: "link_5".into(),
     };
     let timing = Timing {
         utime: 1,
@@ -204,6 +207,8 @@ pub fn samples() -> Vec<(&'static str, Vec<u8>)> {
         deadline_misses: 1,
         lcm_dropped: 17,
         lcm_send_errors: 0,
+        t_cell: 12.345678,
+        tick_count: 3,
     };
     let faults = Faults {
         utime: 10,
@@ -273,9 +278,10 @@ out['robot_command_t'] = m
 out['plan_t'] = make_plan(3)
 m = safety_t(); m.utime = 77; m.tick = 78; m.phi_max = -0.5; m.min_distance = 0.31; m.active_constraints = 2
 m.intervened = True; m.fallback = False; m.closest_robot = v(0.6, 0.0, 0.3); m.closest_human = v(0.9, 0.0, 0.3)
-m.closest_link = 5; m.interventions = 40; out['safety_t'] = m
+m.closest_link = 5; m.interventions = 40; m.closest_link_name = "link_5"; out['safety_t'] = m
 m = timing_t(); m.utime = 1; m.tick = 2; m.period = 0.008; m.compute = 0.0013; m.jitter = 0.00002
-m.deadline_misses = 1; m.lcm_dropped = 17; m.lcm_send_errors = 0; out['timing_t'] = m
+m.deadline_misses = 1; m.lcm_dropped = 17; m.lcm_send_errors = 0; m.t_cell = 12.345678; m.tick_count = 3
+out['timing_t'] = m
 m = faults_t(); m.utime = 10; m.tick = 11; m.active = 4; m.n_kinds = 3
 m.names = ["link_lost", "estop", "human_stale"]; m.raised = [0, 1, 5]; out['faults_t'] = m
 m = link_health_t(); m.utime = 20; m.tick = 21; m.connected = True; m.state_age = 0.002; m.point_in_flight = True
