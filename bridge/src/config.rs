@@ -294,15 +294,25 @@ impl Default for RatesConfig {
 pub struct LcmConfig {
     /// Publish telemetry on LCM. Default true.
     pub enabled: bool,
-    /// LCM provider URL. Default `udpm://239.255.76.67:7667?ttl=0` (multicast, this host only).
+    /// LCM provider URL. Default empty: `LCM_DEFAULT_URL` from the environment, else
+    /// `udpm://239.255.76.67:7667?ttl=0` (multicast, this host only). A value here (file or
+    /// `--set`) wins over the environment.
     pub url: String,
+    /// Prefix of every channel serocs publishes or receives (`CELL2_` gives
+    /// `CELL2_SEROCS_ROBOT_STATE`), so several cells share one LCM network. Default empty.
+    pub channel_prefix: String,
+    /// `.lcmlog` file every published message is also written to, as lcm-logger would (by the
+    /// publisher's thread, behind its drop-oldest queue). Default empty: no log.
+    pub log_path: PathBuf,
 }
 
 impl Default for LcmConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            url: "udpm://239.255.76.67:7667?ttl=0".into(),
+            url: String::new(),
+            channel_prefix: String::new(),
+            log_path: PathBuf::new(),
         }
     }
 }
@@ -313,21 +323,30 @@ impl Default for LcmConfig {
 pub struct RosConfig {
     /// Run the ROS 1 node. Default true.
     pub enabled: bool,
-    /// The ROS master. Default `http://127.0.0.1:11311`.
+    /// The ROS master. Default empty: `ROS_MASTER_URI` from the environment, else
+    /// `http://127.0.0.1:11311`. A value here (file or `--set`) wins over the environment;
+    /// `__master:=` wins over both.
     pub master_uri: String,
     /// Node name. Default `serocs`.
     pub node_name: String,
     /// Namespace the node's relative names resolve in. Default `/`.
     pub namespace: String,
+    /// Rate of `/diagnostics`, Hz, in [1, 10]. Default 2 (diagnostic_aggregator's rate;
+    /// at the control rate it would be most of a bag's bytes).
+    pub diagnostics_hz: f64,
 }
+
+/// The ROS master when neither the configuration nor `ROS_MASTER_URI` names one.
+pub const DEFAULT_MASTER_URI: &str = "http://127.0.0.1:11311";
 
 impl Default for RosConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            master_uri: "http://127.0.0.1:11311".into(),
+            master_uri: String::new(),
             node_name: "serocs".into(),
             namespace: "/".into(),
+            diagnostics_hz: 2.0,
         }
     }
 }

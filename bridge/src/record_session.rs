@@ -55,6 +55,7 @@ struct Topics {
     prediction: Arc<TopicInfo>,
     plan: Arc<TopicInfo>,
     diagnostics: Arc<TopicInfo>,
+    command: Arc<TopicInfo>,
 }
 
 fn topic<M: RosMessage>(name: &str, latching: bool) -> Arc<TopicInfo> {
@@ -119,8 +120,14 @@ impl SessionRecorder {
         let recorder = Recorder::start(&cfg.record.path, &cfg.record.recorder_options())?;
         let tcfg = TelemetryConfig {
             joint_names: model.joint_names().to_vec(),
+            link_names: model.link_names().to_vec(),
             ..TelemetryConfig::default()
         };
+        // The node's rule for what each record gives (new states only, diagnostics at their
+        // rate), so the recording holds what a bag of the live topics would.
+        let mut schedule = map::OutputSchedule::new(std::time::Duration::from_secs_f64(
+            1.0 / cfg.ros.diagnostics_hz,
+        ));
         let topics = Topics {
             joints: topic::<serocs_ros1_msgs::sensor_msgs::JointState>(
                 &resolve(&tcfg.joint_states_topic),
@@ -144,9 +151,14 @@ impl SessionRecorder {
                 "/diagnostics",
                 false,
             ),
+            command: topic::<serocs_ros1_msgs::sensor_msgs::JointState>(
+                &resolve(&tcfg.command_topic),
+                false,
+            ),
         };
         let lcm_topics = TelemetryTopics::new(NODE);
         let joint_names = model.joint_names().to_vec();
+        let link_chain = model.link_names().to_vec();
         let link_names = robot_frames::link_frames(model);
         let fixed = robot_frames::fixed_frames(model);
         let ns = now_ns();
@@ -172,19 +184,30 @@ impl SessionRecorder {
                         }
                         continue;
                     };
-                    // Strictly increasing stamps, as tf2 and the ROS node require.
+                    // Log times strictly increase; stamps are the node's (the tick's time,
+                    // the state's receive time for the robot).
                     let ns = now_ns().max(last + 1);
                     last = ns;
-                    let stamp = stamp_of(ns);
                     let t = &frame.telemetry;
+                    let out = schedule.next(t, stamp_of(ns));
+                    let stamp = out.tick;
                     let n = frame.link_count.min(links.len());
                     for (l, pose) in links.iter_mut().zip(&frame.link_poses[..n]) {
                         l.pose = *pose;
                     }
-                    let mut tf_frames = links[..n].to_vec();
-                    tf_frames.extend(map::human_transforms(&tcfg, t));
-                    recorder.push(item(&topics.joints, ns, &map::joint_state(stamp, &tcfg, t)));
-                    recorder.push(item(&topics.tf, ns, &tf_message(stamp, &tf_frames)));
+                    if let Some(at) = out.robot_state {
+                        recorder.push(item(&topics.joints, ns, &map::joint_state(at, &tcfg, t)));
+                        recorder.push(item(&topics.tf, ns, &tf_message(at, &links[..n])));
+                    }
+                    recorder.push(item(
+                        &topics.command,
+                        ns,
+                        &map::command_state(stamp, &tcfg, t),
+                    ));
+                    let human = map::human_transforms(&tcfg, t);
+                    if !human.is_empty() {
+                        recorder.push(item(&topics.tf, ns, &tf_message(stamp, &human)));
+                    }
                     recorder.push(item(
                         &topics.human,
                         ns,
@@ -196,13 +219,16 @@ impl SessionRecorder {
                         &map::prediction_markers(stamp, &tcfg, t),
                     ));
                     recorder.push(item(&topics.plan, ns, &map::plan_markers(stamp, &tcfg, t)));
-                    recorder.push(item(
-                        &topics.diagnostics,
-                        ns,
-                        &map::diagnostics(stamp, &tcfg, t, true),
-                    ));
+                    if out.diagnostics {
+                        recorder.push(item(
+                            &topics.diagnostics,
+                            ns,
+                            &map::diagnostics(stamp, &tcfg, t, true),
+                        ));
+                    }
                     let stats = lcm.as_ref().map(|h| h.get()).unwrap_or_default();
-                    let messages = TelemetryMessages::from_telemetry(t, &joint_names, &stats);
+                    let messages = TelemetryMessages::from_telemetry(t, &joint_names, &stats)
+                        .with_link_names(&link_chain);
                     match lcm_topics.items(&messages, ns) {
                         Ok(items) => items.into_iter().for_each(|i| recorder.push(i)),
                         Err(e) => tracing::warn!("LCM telemetry not recorded: {e}"),

@@ -124,7 +124,10 @@ fn a_state_event_between_deadlines_answers_the_state_without_publishing() {
         (3, 2),
         "the event tick is counted as a tick, but the published records step by one"
     );
-    assert_eq!((tel.robot.state_seq, tel.robot.state_received_at), (2, 0.003));
+    assert_eq!(
+        (tel.robot.state_seq, tel.robot.state_received_at),
+        (2, 0.003)
+    );
 }
 
 #[test]
@@ -157,7 +160,11 @@ fn records_carry_the_unix_origin_and_number_one_per_published_tick() {
             records.push(s.telemetry().record);
         }
     }
-    assert_eq!(records, (1..=6).collect::<Vec<_>>(), "through install_models too");
+    assert_eq!(
+        records,
+        (1..=6).collect::<Vec<_>>(),
+        "through install_models too"
+    );
     let tel = s.telemetry();
     assert_eq!(tel.unix_origin_ns, origin);
     assert_eq!(tel.unix_ns(1.5), origin + 1_500_000_000);

@@ -16,6 +16,8 @@ use std::time::{Duration, Instant};
 fn telemetry(i: u32) -> Telemetry {
     let mut t = Telemetry::empty("lr");
     t.tick = u64::from(i);
+    // A new controller state every record, so joint_states and the robot's /tf go out each.
+    t.robot.state_seq = u64::from(i) + 1;
     t.robot.q = [0.01 * f64::from(i), 0.2, 0.3, 0.0, -0.5, 0.0];
     t.human.tracked = true;
     t.human.wrist_raw = Vector3::new(0.8, -0.1, 0.3);
@@ -58,8 +60,13 @@ fn rospy_receives_every_message_type_and_tf2_finds_the_tool_frame() {
         "base_link",
         Isometry3::translation(0.1, 0.2, 0.0),
     )];
-    let mut telemetry_pub =
-        TelemetryPublisher::new(&node, TelemetryConfig::default(), &world).unwrap();
+    let mut telemetry_pub = TelemetryPublisher::new(
+        &node,
+        TelemetryConfig::default(),
+        &world,
+        Duration::from_millis(100),
+    )
+    .unwrap();
     wait_registered(&node);
     // Publish from a thread at 50 Hz, as the bridge would.
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
@@ -112,8 +119,10 @@ fn rospy_receives_every_message_type_and_tf2_finds_the_tool_frame() {
         line("/joint_states").contains("\"name\": [\"joint_1\", \"joint_2\""),
         "{out}"
     );
+    // The robot's links (at the state's time) and the human (at the tick's) are two messages.
     assert!(
-        line("/tf").contains("\"children\": [\"link_1\", \"tool0\", \"human_right_wrist\""),
+        line("/tf").contains("\"children\": [\"link_1\", \"tool0\"]")
+            || line("/tf").contains("\"children\": [\"human_right_wrist\""),
         "{out}"
     );
     assert!(

@@ -55,8 +55,13 @@ fn stock_rviz_opens_the_serocs_config() {
     let node = master.node("serocs_rviz");
     node.set_param_if_absent("/robot_description", Value::str(URDF))
         .unwrap();
-    let mut telemetry_pub =
-        TelemetryPublisher::new(&node, TelemetryConfig::default(), &[]).unwrap();
+    let mut telemetry_pub = TelemetryPublisher::new(
+        &node,
+        TelemetryConfig::default(),
+        &[],
+        std::time::Duration::from_millis(500),
+    )
+    .unwrap();
     wait_registered(&node);
     let node = std::sync::Arc::new(node);
     let n2 = node.clone();
@@ -76,7 +81,10 @@ fn stock_rviz_opens_the_serocs_config() {
                 ),
             ),
         ];
-        telemetry_pub.publish(n2.now(), &telemetry(), &links, true);
+        let mut t = telemetry();
+        // A new controller state each time, so the robot's link frames go out each time.
+        t.robot.state_seq = u64::from(i) + 1;
+        telemetry_pub.publish(n2.now(), &t, &links, true);
     });
 
     let display = (0..50)

@@ -101,6 +101,19 @@ pub struct RosSettings {
     pub wrist_topic: String,
     /// The frame wrist points must be in.
     pub wrist_frame: String,
+    /// Time between two `/diagnostics` messages (`ros.diagnostics_hz`).
+    pub diagnostics_period: Duration,
+}
+
+/// Where and how `serocs run` publishes its LCM telemetry (`[lcm]`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LcmSettings {
+    /// The network ([`RunConfig::lcm_url`]).
+    pub url: LcmUrl,
+    /// The channel names behind `lcm.channel_prefix`.
+    pub channels: crate::lcm::Channels,
+    /// The `.lcmlog` to write (`lcm.log_path`), if any.
+    pub log_path: Option<PathBuf>,
 }
 
 /// The control loop's own settings (`rates.control_hz`, `[run]`).
@@ -196,24 +209,57 @@ impl RunConfig {
             },
             HumanSource::Ros => HumanFeedSpec::Ros,
             HumanSource::Lcm => HumanFeedSpec::Lcm {
-                channel: h.channel.clone(),
+                channel: format!("{}{}", self.lcm.channel_prefix, h.channel),
                 url: self.lcm_url()?,
             },
         })
     }
 
-    /// The LCM network (`lcm.url`), whether or not telemetry is published on it.
+    /// The LCM network, whether or not telemetry is published on it: `lcm.url` (the file or
+    /// `--set`), else `LCM_DEFAULT_URL` from the process environment, else liblcm's default.
     pub fn lcm_url(&self) -> Result<LcmUrl, ConfigError> {
-        LcmUrl::parse(&self.lcm.url).map_err(|e| invalid("lcm.url", e.to_string()))
+        self.lcm_url_with(|k| std::env::var(k).ok())
+    }
+
+    /// [`lcm_url`](Self::lcm_url) with `env` looking up the environment. Precedence:
+    /// `--set` > config file (both are `lcm.url`) > `LCM_DEFAULT_URL` > the default.
+    pub fn lcm_url_with(
+        &self,
+        env: impl Fn(&str) -> Option<String>,
+    ) -> Result<LcmUrl, ConfigError> {
+        if !self.lcm.url.is_empty() {
+            return LcmUrl::parse(&self.lcm.url).map_err(|e| invalid("lcm.url", e.to_string()));
+        }
+        match env(crate::lcm::url::URL_ENV).filter(|v| !v.is_empty()) {
+            Some(u) => LcmUrl::parse(&u).map_err(|e| {
+                invalid(
+                    "lcm.url",
+                    format!("empty, so {} applies: {e}", crate::lcm::url::URL_ENV),
+                )
+            }),
+            None => Ok(LcmUrl::default()),
+        }
     }
 
     /// Where the telemetry goes on LCM; `None` when `lcm.enabled = false`.
-    pub fn lcm_telemetry(&self) -> Result<Option<LcmUrl>, ConfigError> {
-        if self.lcm.enabled {
-            self.lcm_url().map(Some)
-        } else {
-            Ok(None)
+    pub fn lcm_telemetry(&self) -> Result<Option<LcmSettings>, ConfigError> {
+        self.lcm_telemetry_with(|k| std::env::var(k).ok())
+    }
+
+    /// [`lcm_telemetry`](Self::lcm_telemetry) with `env` looking up the environment.
+    pub fn lcm_telemetry_with(
+        &self,
+        env: impl Fn(&str) -> Option<String>,
+    ) -> Result<Option<LcmSettings>, ConfigError> {
+        if !self.lcm.enabled {
+            return Ok(None);
         }
+        let l = &self.lcm;
+        Ok(Some(LcmSettings {
+            url: self.lcm_url_with(env)?,
+            channels: crate::lcm::Channels::prefixed(&l.channel_prefix),
+            log_path: (!l.log_path.as_os_str().is_empty()).then(|| l.log_path.clone()),
+        }))
     }
 
     /// The ROS node, `None` when `ros.enabled = false`. `ros_args` are the ROS command-line
@@ -229,17 +275,25 @@ impl RunConfig {
         if !r.enabled {
             return None;
         }
+        // `ros.master_uri` set (file or `--set`) wins over `ROS_MASTER_URI`, which wins over
+        // the default; `__master:=` in `ros_args` wins over all (NodeOptions applies it).
         let node = NodeOptions::from_env_with(&r.node_name, ros_args, |k| {
-            env(k).filter(|v| !v.is_empty()).or_else(|| match k {
-                "ROS_MASTER_URI" => Some(r.master_uri.clone()),
-                "ROS_NAMESPACE" => Some(r.namespace.clone()),
-                _ => None,
-            })
+            let env = env(k).filter(|v| !v.is_empty());
+            match k {
+                "ROS_MASTER_URI" => Some(if r.master_uri.is_empty() {
+                    env.unwrap_or_else(|| super::DEFAULT_MASTER_URI.to_string())
+                } else {
+                    r.master_uri.clone()
+                }),
+                "ROS_NAMESPACE" => env.or_else(|| Some(r.namespace.clone())),
+                _ => env,
+            }
         });
         Some(RosSettings {
             node,
             wrist_topic: self.human.topic.clone(),
             wrist_frame: self.human.frame.clone(),
+            diagnostics_period: Duration::from_secs_f64(1.0 / r.diagnostics_hz),
         })
     }
 
@@ -335,16 +389,86 @@ mod tests {
         let env = |k: &str| (k == "ROS_MASTER_URI").then(|| "http://env:11311".to_string());
         let s = c.ros_settings::<&str>(&[], env).unwrap();
         assert_eq!(
-            s.node.master_uri, "http://env:11311",
-            "the environment wins"
+            s.node.master_uri, "http://10.0.0.2:11311",
+            "the configuration (file or --set) wins over the environment"
         );
         let s = c
             .ros_settings(&["__master:=http://arg:11311", "__ns:=/cli"], env)
             .unwrap();
+        assert_eq!(s.diagnostics_period, Duration::from_millis(500));
         assert_eq!(s.node.master_uri, "http://arg:11311", "the arguments win");
         assert_eq!(s.node.namespace, "/cli");
         c.ros.enabled = false;
         assert!(c.ros_settings::<&str>(&[], none).is_none());
+    }
+
+    #[test]
+    fn set_beats_the_file_beats_the_environment_beats_the_default() {
+        use std::io::Write as _;
+        let lcm_env = |k: &str| (k == "LCM_DEFAULT_URL").then(|| "udpm://239.1.1.1:7001".into());
+        let ros_env = |k: &str| (k == "ROS_MASTER_URI").then(|| "http://env:11311".to_string());
+        let none = |_: &str| None::<String>;
+        let master = |c: &RunConfig, env: &dyn Fn(&str) -> Option<String>| {
+            c.ros_settings::<&str>(&[], env).unwrap().node.master_uri
+        };
+        // The default.
+        let d = RunConfig::default();
+        assert_eq!(d.lcm_url_with(none).unwrap(), LcmUrl::default());
+        assert_eq!(master(&d, &none), crate::config::DEFAULT_MASTER_URI);
+        // The environment over the default.
+        assert_eq!(
+            d.lcm_url_with(lcm_env).unwrap().to_string(),
+            "udpm://239.1.1.1:7001?ttl=0"
+        );
+        assert_eq!(master(&d, &ros_env), "http://env:11311");
+        let bad = |_: &str| Some("tcp://nope".to_string());
+        let e = d.lcm_url_with(bad).unwrap_err().to_string();
+        assert!(
+            e.contains("lcm.url") && e.contains("LCM_DEFAULT_URL"),
+            "{e}"
+        );
+        // The file over the environment.
+        let mut file = tempfile::NamedTempFile::new().unwrap();
+        writeln!(
+            file,
+            "[lcm]\nurl = \"udpm://239.2.2.2:7002\"\n[ros]\nmaster_uri = \"http://file:11311\""
+        )
+        .unwrap();
+        let f = RunConfig::from_sources::<&str>(Some(file.path()), &[]).unwrap();
+        assert_eq!(
+            f.lcm_url_with(lcm_env).unwrap().to_string(),
+            "udpm://239.2.2.2:7002?ttl=0"
+        );
+        assert_eq!(master(&f, &ros_env), "http://file:11311");
+        // `--set` over the file.
+        let s = RunConfig::from_sources(
+            Some(file.path()),
+            &[
+                "lcm.url=udpm://239.3.3.3:7003",
+                "ros.master_uri=http://set:11311",
+            ],
+        )
+        .unwrap();
+        assert_eq!(
+            s.lcm_url_with(lcm_env).unwrap().to_string(),
+            "udpm://239.3.3.3:7003?ttl=0"
+        );
+        assert_eq!(master(&s, &ros_env), "http://set:11311");
+    }
+
+    #[test]
+    fn the_lcm_prefix_and_log_reach_the_publisher_and_the_human_channel() {
+        let mut c = RunConfig::default();
+        c.lcm.channel_prefix = "CELL2_".into();
+        c.lcm.log_path = "run.lcmlog".into();
+        c.human.source = HumanSource::Lcm;
+        let l = c.lcm_telemetry_with(|_| None).unwrap().unwrap();
+        assert_eq!(l.channels.published[3], "CELL2_SEROCS_ROBOT_STATE");
+        assert_eq!(l.log_path, Some(PathBuf::from("run.lcmlog")));
+        match c.human_feed().unwrap() {
+            HumanFeedSpec::Lcm { channel, .. } => assert_eq!(channel, "CELL2_SEROCS_HUMAN_INPUT"),
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

@@ -194,13 +194,34 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     }
 
     // `serocs run` parses the URL whether or not it publishes: the LCM human source uses it.
-    if let Err(e) = crate::lcm::LcmUrl::parse(&c.lcm.url) {
+    // Empty defers to `LCM_DEFAULT_URL` (checked when it is read).
+    if !c.lcm.url.is_empty()
+        && let Err(e) = crate::lcm::LcmUrl::parse(&c.lcm.url)
+    {
         k.fail("lcm.url", e.to_string());
+    }
+    let prefix = &c.lcm.channel_prefix;
+    if !prefix
+        .chars()
+        .all(|ch| ch.is_ascii_alphanumeric() || ch == '_')
+    {
+        k.fail(
+            "lcm.channel_prefix",
+            format!("only letters, digits and `_`, got `{prefix}`"),
+        );
     }
 
     let ros = &c.ros;
+    if !(1.0..=10.0).contains(&ros.diagnostics_hz) {
+        k.fail(
+            "ros.diagnostics_hz",
+            format!("must be in [1, 10], got {}", ros.diagnostics_hz),
+        );
+    }
     if ros.enabled {
-        if !(ros.master_uri.starts_with("http://") && ros.master_uri.len() > "http://".len()) {
+        if !ros.master_uri.is_empty()
+            && !(ros.master_uri.starts_with("http://") && ros.master_uri.len() > "http://".len())
+        {
             k.fail(
                 "ros.master_uri",
                 format!("must be http://host:port, got `{}`", ros.master_uri),

@@ -497,7 +497,10 @@ mod tests {
         t.unix_origin_ns = 1_765_000_000_000_000_000;
         let m = TelemetryMessages::from_telemetry(&t, &[], &PublisherStats::default());
         assert_eq!(m.timing.utime, 1_765_000_000_000_000 + 12_345_678);
-        assert_eq!(m.link.utime, m.timing.utime, "one time for every message of a tick");
+        assert_eq!(
+            m.link.utime, m.timing.utime,
+            "one time for every message of a tick"
+        );
         assert_eq!(m.timing.t_cell, 12.345678, "the cell's own clock stays");
     }
 
@@ -545,12 +548,18 @@ mod tests {
         let mut batch = Batch::default();
         encode_telemetry(&t, &names, &PublisherStats::default(), &mut batch).unwrap();
         let chans: Vec<_> = batch.iter().map(|(c, _)| c).collect();
-        assert!(chans.iter().all(|c| c.starts_with("CELL2_SEROCS_")), "{chans:?}");
+        assert!(
+            chans.iter().all(|c| c.starts_with("CELL2_SEROCS_")),
+            "{chans:?}"
+        );
         let (_, bytes) = batch.iter().nth(6).unwrap();
         assert_eq!(Safety::decode(bytes).unwrap().closest_link_name, "link_3");
         let far = TelemetryMessages::from_telemetry(&record(), &[], &PublisherStats::default())
             .with_link_names(&links);
-        assert_eq!(far.safety.closest_link_name, "", "no human, no closest link");
+        assert_eq!(
+            far.safety.closest_link_name, "",
+            "no human, no closest link"
+        );
     }
 
     #[test]

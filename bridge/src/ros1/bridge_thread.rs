@@ -64,6 +64,8 @@ pub struct Ros1BridgeConfig {
     pub wrist_frame: String,
     /// Capacity of the telemetry and human queues.
     pub queue: usize,
+    /// Time between two `/diagnostics` messages (`ros.diagnostics_hz`).
+    pub diagnostics_period: Duration,
 }
 
 impl Ros1BridgeConfig {
@@ -79,6 +81,7 @@ impl Ros1BridgeConfig {
             action_topic: super::human_input::ACTION_TOPIC.into(),
             wrist_frame: "base_link".into(),
             queue: 8,
+            diagnostics_period: Duration::from_millis(500),
         }
     }
 }
@@ -105,8 +108,12 @@ impl Ros1Bridge {
         if let Some(urdf) = &cfg.robot_description {
             node.set_param_if_absent("robot_description", Value::str(urdf))?;
         }
-        let mut publisher =
-            TelemetryPublisher::new(&node, cfg.telemetry.clone(), &cfg.static_frames)?;
+        let mut publisher = TelemetryPublisher::new(
+            &node,
+            cfg.telemetry.clone(),
+            &cfg.static_frames,
+            cfg.diagnostics_period,
+        )?;
         let mut input =
             HumanInput::new(&node, &cfg.wrist_topic, &cfg.action_topic, &cfg.wrist_frame)?;
         let telemetry: DropOldest<TelemetryFrame> = DropOldest::new(cfg.queue);

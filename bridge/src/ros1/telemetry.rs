@@ -11,6 +11,7 @@
 use super::node::{Node, NodeError};
 use super::publisher::Publisher;
 use super::tf::{FrameTransform, TfBroadcaster, advance_stamp};
+use crate::sentinel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use serocs_control::telemetry::{Telemetry, fault};
 use serocs_ros1_msgs::{
@@ -42,6 +43,11 @@ pub struct TelemetryConfig {
     pub prediction_markers_topic: String,
     /// Topic of the plan markers.
     pub plan_markers_topic: String,
+    /// Topic of the planned joint setpoint streamed to the controller (sensor_msgs/JointState).
+    pub command_topic: String,
+    /// Chain link names, root first (`RobotModel::link_names`): `closest_link` in
+    /// `/diagnostics` is named by them (the index when the list is too short).
+    pub link_names: Vec<String>,
 }
 
 impl Default for TelemetryConfig {
@@ -57,6 +63,8 @@ impl Default for TelemetryConfig {
             human_markers_topic: "~human_markers".into(),
             prediction_markers_topic: "~prediction_markers".into(),
             plan_markers_topic: "~plan_markers".into(),
+            command_topic: "~command".into(),
+            link_names: Vec::new(),
         }
     }
 }
@@ -129,13 +137,106 @@ fn finite(v: &Vector3<f64>) -> bool {
 /// `sensor_msgs/JointState` of the measured joints, URDF names and order. Only as many joints
 /// as there are names are sent, so `len(name) == len(position)` as robot_state_publisher needs.
 pub fn joint_state(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> sensor_msgs::JointState {
-    let n = cfg.joint_names.len().min(t.robot.q.len());
+    joints(stamp, cfg, &t.robot.q, &t.robot.qd)
+}
+
+/// `sensor_msgs/JointState` of the setpoint streamed to the controller this tick (`~command`):
+/// what serocs asked for, beside what the arm did on `joint_states`.
+pub fn command_state(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> sensor_msgs::JointState {
+    joints(stamp, cfg, &t.robot.q_cmd, &t.robot.qd_cmd)
+}
+
+fn joints(stamp: Time, cfg: &TelemetryConfig, q: &[f64], qd: &[f64]) -> sensor_msgs::JointState {
+    let n = cfg.joint_names.len().min(q.len());
     sensor_msgs::JointState {
         header: header(stamp, ""),
         name: cfg.joint_names[..n].to_vec(),
-        position: t.robot.q[..n].to_vec(),
-        velocity: t.robot.qd[..n].to_vec(),
+        position: q[..n].iter().copied().map(sentinel::finite).collect(),
+        velocity: qd[..n].iter().copied().map(sentinel::finite).collect(),
         effort: Vec::new(),
+    }
+}
+
+/// ROS time (Unix time) of session time `t_s` in the record's clock, or `fallback` when the
+/// record has no Unix origin (a session in virtual time, a hand-made record).
+pub fn stamp_of(t: &Telemetry, t_s: f64, fallback: Time) -> Time {
+    if t.unix_origin_ns == 0 {
+        return fallback;
+    }
+    let ns = t.unix_ns(t_s).max(0);
+    Time {
+        sec: u32::try_from(ns / 1_000_000_000).unwrap_or(u32::MAX),
+        nsec: (ns % 1_000_000_000) as u32,
+    }
+}
+
+/// Which ROS messages one record gives, and their stamps: the rule both the node and the
+/// recorder follow, so a bag and a recording hold the same stream.
+///
+/// - the measured joints (`joint_states`) and the robot's link frames on `/tf`: once per
+///   **new controller state** (a new [`RobotTelemetry::state_seq`]), stamped with the time
+///   serocs received that state — the controller reports about every 24 ms and a tick every
+///   8 ms would otherwise repeat each state 3× with new stamps, skewing every velocity
+///   estimate downstream;
+/// - `~command`, the human frames and the markers: every record, stamped with the tick;
+/// - `/diagnostics`: at `ros.diagnostics_hz`, by the record's own clock.
+///
+/// [`RobotTelemetry::state_seq`]: serocs_control::telemetry::RobotTelemetry::state_seq
+#[derive(Debug, Clone, PartialEq)]
+pub struct OutputSchedule {
+    diagnostics_period: f64,
+    last_state_seq: u64,
+    next_diagnostics: Option<f64>,
+}
+
+/// What [`OutputSchedule::next`] decided for one record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Outputs {
+    /// Stamp of this tick (`~command`, human frames, markers, diagnostics).
+    pub tick: Time,
+    /// Stamp of the new controller state to publish (`joint_states`, robot `/tf`), if any.
+    pub robot_state: Option<Time>,
+    /// Whether `/diagnostics` is due.
+    pub diagnostics: bool,
+}
+
+impl OutputSchedule {
+    /// A schedule sending `/diagnostics` every `diagnostics_period` seconds.
+    pub fn new(diagnostics_period: std::time::Duration) -> Self {
+        Self {
+            diagnostics_period: diagnostics_period.as_secs_f64(),
+            last_state_seq: 0,
+            next_diagnostics: None,
+        }
+    }
+
+    /// The outputs of record `t`; `now` stamps records without a Unix origin.
+    pub fn next(&mut self, t: &Telemetry, now: Time) -> Outputs {
+        let tick = stamp_of(t, t.t, now);
+        let seq = t.robot.state_seq;
+        let robot_state = (seq != 0 && seq != self.last_state_seq).then(|| {
+            self.last_state_seq = seq;
+            stamp_of(t, t.robot.state_received_at, now)
+        });
+        let diagnostics = match self.next_diagnostics {
+            Some(due) if t.t < due => false,
+            _ => {
+                // The next one a period after this one's due time (no drift), but never in
+                // the past after a pause.
+                let due = self.next_diagnostics.unwrap_or(t.t) + self.diagnostics_period;
+                self.next_diagnostics = Some(if due <= t.t {
+                    t.t + self.diagnostics_period
+                } else {
+                    due
+                });
+                true
+            }
+        };
+        Outputs {
+            tick,
+            robot_state,
+            diagnostics,
+        }
     }
 }
 
@@ -311,13 +412,14 @@ pub fn diagnostics(
         msg,
         hw,
         vec![
-            kv("safety_index_max", s.phi_max),
-            kv("min_distance_m", s.min_distance),
+            kv("safety_index_max", sentinel::phi(s.phi_max)),
+            kv("min_distance_m", sentinel::distance(s.min_distance)),
             kv("active_constraints", s.active_constraints),
             kv("intervened", s.intervened),
             kv("fallback", s.fallback),
             kv("interventions_total", s.interventions),
-            kv("closest_link", s.closest_link),
+            kv("closest_link", closest_link_name(cfg, t)),
+            kv("closest_link_index", s.closest_link),
         ],
     );
     let h = &t.human;
@@ -335,7 +437,7 @@ pub fn diagnostics(
         hw,
         vec![
             kv("tracked", h.tracked),
-            kv("age_s", h.age),
+            kv("age_s", sentinel::age(h.age)),
             kv("action", h.action),
             kv("margin_m", h.margin),
             kv("observations", h.observations),
@@ -377,7 +479,7 @@ pub fn diagnostics(
         vec![
             kv("connected", l.connected),
             kv("motion_possible", l.motion_possible),
-            kv("state_age_s", l.state_age),
+            kv("state_age_s", sentinel::age(l.state_age)),
             kv("points_acked", l.points_acked),
             kv("ack_timeouts", l.ack_timeouts),
             kv("points_rejected", l.points_rejected),
@@ -400,7 +502,8 @@ pub fn diagnostics(
             kv("compute_s", tm.compute),
             kv("jitter_s", tm.jitter),
             kv("deadline_misses", tm.deadline_misses),
-            kv("tick", t.tick),
+            kv("tick", t.record),
+            kv("ticks_run", t.tick),
         ],
     );
     let pl = &t.plan;
@@ -444,6 +547,19 @@ pub fn diagnostics(
     }
 }
 
+/// The URDF name of the link closest to the human (`""` while no human is known; the index
+/// as text when `cfg.link_names` does not cover it).
+pub fn closest_link_name(cfg: &TelemetryConfig, t: &Telemetry) -> String {
+    if !t.safety.min_distance.is_finite() {
+        return String::new();
+    }
+    let i = t.safety.closest_link as usize;
+    cfg.link_names
+        .get(i)
+        .cloned()
+        .unwrap_or_else(|| i.to_string())
+}
+
 /// The human frames for `/tf` (identity rotation, base frame parent), when tracked.
 pub fn human_transforms(cfg: &TelemetryConfig, t: &Telemetry) -> Vec<FrameTransform> {
     let at = |v: &Vector3<f64>| {
@@ -485,17 +601,23 @@ pub struct TelemetryPublisher {
     human: Publisher<vm::MarkerArray>,
     prediction: Publisher<vm::MarkerArray>,
     plan: Publisher<vm::MarkerArray>,
+    command: Publisher<sensor_msgs::JointState>,
     tf: TfBroadcaster,
-    last_stamp: Option<Time>,
+    schedule: OutputSchedule,
+    last_tick: Option<Time>,
+    last_state: Option<Time>,
     seq: u32,
+    command_seq: u32,
 }
 
 impl TelemetryPublisher {
-    /// Advertises every telemetry topic on `node` and latches the static frames.
+    /// Advertises every telemetry topic on `node` and latches the static frames;
+    /// `/diagnostics` goes out every `diagnostics_period`.
     pub fn new(
         node: &Node,
         cfg: TelemetryConfig,
         static_frames: &[FrameTransform],
+        diagnostics_period: std::time::Duration,
     ) -> Result<Self, NodeError> {
         let mut tf = TfBroadcaster::new(node)?;
         tf.send_static(node.now(), static_frames);
@@ -505,38 +627,57 @@ impl TelemetryPublisher {
             human: node.advertise(&cfg.human_markers_topic, false)?,
             prediction: node.advertise(&cfg.prediction_markers_topic, false)?,
             plan: node.advertise(&cfg.plan_markers_topic, false)?,
+            command: node.advertise(&cfg.command_topic, false)?,
             tf,
             cfg,
-            last_stamp: None,
+            schedule: OutputSchedule::new(diagnostics_period),
+            last_tick: None,
+            last_state: None,
             seq: 0,
+            command_seq: 0,
         })
     }
 
-    /// Publishes one tick: joint states, link + human frames, markers, diagnostics.
-    /// `stamp` is advanced past the previous one if needed (stamps strictly increase).
-    /// Never blocks; allocates the messages (run it off the control thread).
+    /// Publishes one record as [`OutputSchedule`] says: joint states and the robot's link
+    /// frames when it carries a new controller state (at that state's receive time),
+    /// `~command`, human frames and markers (at the tick's time), diagnostics when due. `now`
+    /// stamps a record without a Unix origin. Stamps strictly increase on each topic. Never
+    /// blocks; allocates the messages (run it off the control thread).
     pub fn publish(
         &mut self,
-        stamp: Time,
+        now: Time,
         t: &Telemetry,
         link_frames: &[FrameTransform],
         ros_master_up: bool,
     ) {
-        let stamp = advance_stamp(self.last_stamp, stamp);
-        self.last_stamp = Some(stamp);
-        self.seq = self.seq.wrapping_add(1);
-        let mut js = joint_state(stamp, &self.cfg, t);
-        js.header.seq = self.seq;
-        self.joints.publish(&js);
-        let mut frames = link_frames.to_vec();
-        frames.extend(human_transforms(&self.cfg, t));
-        self.tf.send(stamp, &frames);
+        let out = self.schedule.next(t, now);
+        let stamp = advance_stamp(self.last_tick, out.tick);
+        self.last_tick = Some(stamp);
+        if let Some(state_stamp) = out.robot_state {
+            let state_stamp = advance_stamp(self.last_state, state_stamp);
+            self.last_state = Some(state_stamp);
+            self.seq = self.seq.wrapping_add(1);
+            let mut js = joint_state(state_stamp, &self.cfg, t);
+            js.header.seq = self.seq;
+            self.joints.publish(&js);
+            self.tf.send(state_stamp, link_frames);
+        }
+        self.command_seq = self.command_seq.wrapping_add(1);
+        let mut cmd = command_state(stamp, &self.cfg, t);
+        cmd.header.seq = self.command_seq;
+        self.command.publish(&cmd);
+        let human = human_transforms(&self.cfg, t);
+        if !human.is_empty() {
+            self.tf.send(stamp, &human);
+        }
         self.human.publish(&human_markers(stamp, &self.cfg, t));
         self.prediction
             .publish(&prediction_markers(stamp, &self.cfg, t));
         self.plan.publish(&plan_markers(stamp, &self.cfg, t));
-        self.diagnostics
-            .publish(&diagnostics(stamp, &self.cfg, t, ros_master_up));
+        if out.diagnostics {
+            self.diagnostics
+                .publish(&diagnostics(stamp, &self.cfg, t, ros_master_up));
+        }
     }
 
     /// Replaces or adds static frames (republished together, latched).
@@ -620,6 +761,81 @@ mod tests {
                 .values
                 .iter()
                 .any(|kv| kv.key == "safety_index_max" && kv.value == "0.3")
+        );
+    }
+
+    #[test]
+    fn joint_states_once_per_new_state_at_its_receive_time_and_diagnostics_at_their_rate() {
+        let mut schedule = OutputSchedule::new(std::time::Duration::from_millis(500));
+        let now = Time { sec: 7, nsec: 0 };
+        let mut t = sample();
+        t.unix_origin_ns = 1_765_000_000_000_000_000;
+        let (mut states, mut diagnostics, mut stamps) = (Vec::new(), 0, Vec::new());
+        let mut received = Vec::new();
+        // 10 s at 125 Hz, a controller state every 24 ms received 2 ms before its tick.
+        for k in 0..1250u64 {
+            t.t = k as f64 * 0.008;
+            let seq = (t.t / 0.024).floor() as u64 + 1;
+            if seq != t.robot.state_seq {
+                t.robot.state_seq = seq;
+                t.robot.state_received_at = t.t - 0.002;
+                received.push(stamp_of(&t, t.robot.state_received_at, now));
+            }
+            let out = schedule.next(&t, now);
+            stamps.push(out.tick);
+            if let Some(at) = out.robot_state {
+                states.push((seq, at));
+            }
+            diagnostics += usize::from(out.diagnostics);
+        }
+        assert!(
+            (416..=418).contains(&states.len()),
+            "one per state, not one per tick: {}",
+            states.len()
+        );
+        assert!(
+            states
+                .windows(2)
+                .all(|w| w[0].0 < w[1].0 && w[0].1 < w[1].1)
+        );
+        let at: Vec<Time> = states.iter().map(|s| s.1).collect();
+        assert_eq!(at, received, "each stamped with its own receive time");
+        assert!(
+            at[10].sec > 1_700_000_000,
+            "Unix time, not the session's: {at:?}"
+        );
+        assert_eq!(diagnostics, 20, "2 Hz over 10 s");
+        assert!(stamps.windows(2).all(|w| w[0] < w[1]));
+        // Without a Unix origin (a hand-made record) the caller's clock stamps.
+        let mut hand = sample();
+        hand.robot.state_seq = 1;
+        let out = OutputSchedule::new(std::time::Duration::from_secs(1)).next(&hand, now);
+        assert_eq!((out.tick, out.robot_state), (now, Some(now)));
+    }
+
+    #[test]
+    fn nothing_non_finite_reaches_a_ros_message_and_the_link_has_its_urdf_name() {
+        let mut t = Telemetry::empty("none");
+        t.robot.q[2] = f64::NAN;
+        t.robot.qd_cmd[0] = f64::INFINITY;
+        let mut cfg = TelemetryConfig::default();
+        let d = diagnostics(Time::default(), &cfg, &t, true);
+        let text = format!(
+            "{d:?} {:?} {:?}",
+            joint_state(Time::default(), &cfg, &t),
+            command_state(Time::default(), &cfg, &t)
+        );
+        assert!(!text.contains("NaN") && !text.contains("inf"), "{text}");
+        assert_eq!(closest_link_name(&cfg, &t), "", "no human");
+        t.safety.min_distance = 0.2;
+        t.safety.closest_link = 4;
+        cfg.link_names = (0..7).map(|i| format!("link_{i}")).collect();
+        let d = diagnostics(Time::default(), &cfg, &t, true);
+        assert!(
+            d.status[0]
+                .values
+                .iter()
+                .any(|kv| kv.key == "closest_link" && kv.value == "link_4")
         );
     }
 

@@ -104,7 +104,12 @@ pub struct TfBroadcaster {
     tf: Publisher<TFMessage>,
     tf_static: Publisher<TFMessage>,
     statics: BTreeMap<String, geometry_msgs::TransformStamped>,
-    last_stamp: Option<Time>,
+    /// The last stamp sent for each child frame: tf2 needs them to increase per child, and
+    /// frames of different origins (the robot at its state's time, the human at the tick's)
+    /// must not push each other's stamps forward.
+    last_stamps: BTreeMap<String, Time>,
+    /// `header.seq` of the last `/tf` message (every transform in a message carries it).
+    seq: u32,
     rejected: u64,
 }
 
@@ -115,7 +120,8 @@ impl TfBroadcaster {
             tf: node.advertise("/tf", false)?,
             tf_static: node.advertise("/tf_static", true)?,
             statics: BTreeMap::new(),
-            last_stamp: None,
+            last_stamps: BTreeMap::new(),
+            seq: 0,
             rejected: 0,
         })
     }
@@ -136,24 +142,50 @@ impl TfBroadcaster {
         });
     }
 
-    /// Publishes moving frames at `stamp` (advanced past the previous stamp if needed);
-    /// returns the stamp used.
+    /// Publishes moving frames at `stamp` (for a child frame whose last stamp is not older,
+    /// advanced just past it), with the next `header.seq`; returns the latest stamp used.
     pub fn send(&mut self, stamp: Time, transforms: &[FrameTransform]) -> Time {
-        let stamp = advance_stamp(self.last_stamp, stamp);
-        self.last_stamp = Some(stamp);
+        let msg = self.message(stamp, transforms);
+        let latest = msg
+            .transforms
+            .iter()
+            .map(|t| t.header.stamp)
+            .max()
+            .unwrap_or(stamp);
+        if !msg.transforms.is_empty() {
+            self.tf.publish(&msg);
+        }
+        latest
+    }
+
+    /// The `/tf` message [`send`](Self::send) publishes (and the stamps and seq it takes).
+    fn message(&mut self, stamp: Time, transforms: &[FrameTransform]) -> TFMessage {
         let mut msg = TFMessage {
             transforms: Vec::with_capacity(transforms.len()),
         };
         for t in transforms {
-            match transform_stamped(stamp, t) {
-                Some(ts) => msg.transforms.push(ts),
+            let last = self.last_stamps.get(frame_id(&t.child)).copied();
+            match transform_stamped(advance_stamp(last, stamp), t) {
+                Some(ts) => {
+                    match self.last_stamps.get_mut(&ts.child_frame_id) {
+                        Some(l) => *l = ts.header.stamp,
+                        None => {
+                            self.last_stamps
+                                .insert(ts.child_frame_id.clone(), ts.header.stamp);
+                        }
+                    }
+                    msg.transforms.push(ts);
+                }
                 None => self.rejected += 1,
             }
         }
         if !msg.transforms.is_empty() {
-            self.tf.publish(&msg);
+            self.seq = self.seq.wrapping_add(1);
+            for ts in &mut msg.transforms {
+                ts.header.seq = self.seq;
+            }
         }
-        stamp
+        msg
     }
 
     /// Transforms dropped because tf2 would have rejected them.

@@ -162,8 +162,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         setup::start_background(&model, &workcell, &cell_cfg, &cfg, trained, args.quiet)?;
 
     let (sim, client) = setup::controller(&cfg, &workcell)?;
-    let joint_names: Vec<String> = model.joint_names().to_vec();
-    let lcm = setup::lcm(&cfg, &joint_names)?;
+    let lcm = setup::lcm(&cfg, &model)?;
     let ros = setup::ros(&cfg, &args.ros_args, &model, &robot.urdf);
     let recorder = if cfg.record.enabled {
         Some(
@@ -208,10 +207,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         } else {
             cfg.controller.address.clone()
         },
-        if lcm.is_some() {
-            cfg.lcm.url.as_str()
-        } else {
-            "off"
+        match (&lcm, cfg.lcm_url()) {
+            (Some(_), Ok(url)) => url.to_string(),
+            _ => "off".to_string(),
         },
         ros.as_ref().map_or("off", |r| r.node().master_uri()),
         if recorder.is_some() {
@@ -224,6 +222,8 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let cpu_before = cpu::threads();
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
+    // LCM `utime` and ROS stamps are Unix time: the session converts its clock with this.
+    session.set_unix_origin_ns(setup::unix_ns_of(started));
     let duration = loop_settings.duration.map_or(0.0, |d| d.as_secs_f64());
     let mut stats = LoopStats::default();
     // A new controller state starts a tick at once (between deadlines), so its command does

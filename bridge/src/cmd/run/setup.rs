@@ -127,17 +127,38 @@ pub(super) fn controller(
     Ok((sim, FanucClient::connect(client_cfg)))
 }
 
+/// The Unix time, in nanoseconds, of the monotonic instant `at` (the session's time 0): the
+/// wall clock now minus the time since `at`. Read once at the start, so a later wall-clock step
+/// (NTP) does not bend the session's times; 0 should the wall clock be before 1970.
+pub(super) fn unix_ns_of(at: std::time::Instant) -> i64 {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    let origin = now.saturating_sub(at.elapsed());
+    i64::try_from(origin.as_nanos()).unwrap_or(i64::MAX)
+}
+
 /// The LCM publisher, when enabled ([`RunConfig::lcm_telemetry`]; a failure to open it is a
 /// warning and a raised fault).
 pub(super) fn lcm(
     cfg: &RunConfig,
-    joint_names: &[String],
+    model: &RobotModel,
 ) -> anyhow::Result<Option<TelemetryPublisher>> {
-    let Some(url) = cfg.lcm_telemetry()? else {
+    let Some(l) = cfg.lcm_telemetry()? else {
         return Ok(None);
     };
+    let config = serocs_bridge::lcm::PublisherConfig {
+        url: Some(l.url),
+        capacity: 64,
+        log_path: l.log_path.clone(),
+    };
+    let names = serocs_bridge::lcm::MappingNames {
+        joints: model.joint_names().to_vec(),
+        links: model.link_names().to_vec(),
+        channels: l.channels,
+    };
     Ok(
-        match TelemetryPublisher::spawn_telemetry(&url, 64, joint_names) {
+        match TelemetryPublisher::spawn_telemetry_named(config, names) {
             Ok(p) => Some(p),
             Err(e) => {
                 tracing::warn!("LCM disabled: {e}");
@@ -207,6 +228,8 @@ pub(super) fn ros(
     bc.robot_description = Some(robot_description.to_string());
     bc.wrist_topic = settings.wrist_topic;
     bc.wrist_frame = settings.wrist_frame;
+    bc.diagnostics_period = settings.diagnostics_period;
+    bc.telemetry.link_names = model.link_names().to_vec();
     match Ros1Bridge::start(bc) {
         Ok(b) => Some(b),
         Err(e) => {
