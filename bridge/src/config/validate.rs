@@ -219,9 +219,10 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         );
     }
     if ros.enabled {
-        if !ros.master_uri.is_empty()
-            && !(ros.master_uri.starts_with("http://") && ros.master_uri.len() > "http://".len())
-        {
+        // Empty defers to `ROS_MASTER_URI`, else the default.
+        let uri = &ros.master_uri;
+        let well_formed = uri.starts_with("http://") && uri.len() > "http://".len();
+        if !uri.is_empty() && !well_formed {
             k.fail(
                 "ros.master_uri",
                 format!("must be http://host:port, got `{}`", ros.master_uri),

@@ -261,7 +261,13 @@ fn emit_struct(out: &mut String, ctx: &Ctx<'_>, s: &Struct, prints: &Fingerprint
             );
             let ty = prim_rust(c.ty);
             let value = if matches!(c.ty, Primitive::Float | Primitive::Double) {
-                format!("{} as {ty}", c.value)
+                // A suffixed literal (`1000.0_f64`, `1_f64`) rather than a cast, which clippy
+                // flags as unnecessary in every crate that includes the generated code.
+                if c.value.chars().all(|ch| "0123456789.-+eE".contains(ch)) {
+                    format!("{}_{ty}", c.value)
+                } else {
+                    format!("{} as {ty}", c.value)
+                }
             } else {
                 c.value.clone()
             };
