@@ -16,6 +16,8 @@ use std::time::{Duration, Instant};
 fn telemetry(i: u32) -> Telemetry {
     let mut t = Telemetry::empty("lr");
     t.tick = u64::from(i);
+    // The session time of a 50 Hz publisher: /diagnostics follows it at its own rate.
+    t.t = 0.02 * f64::from(i);
     // A new controller state every record, so joint_states and the robot's /tf go out each.
     t.robot.state_seq = u64::from(i) + 1;
     t.robot.q = [0.01 * f64::from(i), 0.2, 0.3, 0.0, -0.5, 0.0];

@@ -84,6 +84,7 @@ fn stock_rviz_opens_the_serocs_config() {
         let mut t = telemetry();
         // A new controller state each time, so the robot's link frames go out each time.
         t.robot.state_seq = u64::from(i) + 1;
+        t.t = 0.033 * f64::from(i);
         telemetry_pub.publish(n2.now(), &t, &links, true);
     });
 
