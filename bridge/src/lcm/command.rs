@@ -109,6 +109,17 @@ impl CommandServer {
     /// Joins `url`'s group, listens on [`COMMAND`] and answers on [`COMMAND_REPLY`] through
     /// `desk`.
     pub fn spawn(url: &LcmUrl, desk: OperatorDesk) -> io::Result<Self> {
+        Self::spawn_on(url, COMMAND, COMMAND_REPLY, desk)
+    }
+
+    /// [`spawn`](Self::spawn) on other channel names (`lcm.channel_prefix`:
+    /// [`super::Channels::command`], [`super::Channels::command_reply`]).
+    pub fn spawn_on(
+        url: &LcmUrl,
+        command_channel: &'static str,
+        reply_channel: &'static str,
+        desk: OperatorDesk,
+    ) -> io::Result<Self> {
         let mut rx = LcmReceiver::new(url)?;
         let mut tx = LcmSender::new(url)?;
         let counters = Arc::new(Counters::default());
@@ -121,7 +132,7 @@ impl CommandServer {
                     let Ok(Some(msg)) = rx.recv_timeout(Duration::from_millis(50)) else {
                         continue;
                     };
-                    if msg.channel != COMMAND {
+                    if msg.channel != command_channel {
                         continue;
                     }
                     let (request, command) = match classify(&msg.payload) {
@@ -131,7 +142,7 @@ impl CommandServer {
                             crate::throttled!(
                                 WARN,
                                 from = %msg.sender,
-                                "{COMMAND}: not a serocs.command_t, ignored: {e}"
+                                "{command_channel}: not a serocs.command_t, ignored: {e}"
                             );
                             continue;
                         }
@@ -148,7 +159,7 @@ impl CommandServer {
                             crate::throttled!(
                                 WARN,
                                 sender = %request.sender,
-                                "{COMMAND}: unknown command {:?}",
+                                "{command_channel}: unknown command {:?}",
                                 request.command
                             );
                             Answer {
@@ -164,12 +175,12 @@ impl CommandServer {
                         .encode()
                         .map_err(|e| e.to_string())
                         .and_then(|bytes| {
-                            tx.publish(COMMAND_REPLY, &bytes).map_err(|e| e.to_string())
+                            tx.publish(reply_channel, &bytes).map_err(|e| e.to_string())
                         });
                     match sent {
                         Ok(_) => c.answered.fetch_add(1, Ordering::Relaxed),
                         Err(e) => {
-                            crate::throttled!(WARN, "{COMMAND_REPLY}: reply not sent: {e}");
+                            crate::throttled!(WARN, "{reply_channel}: reply not sent: {e}");
                             c.send_failed.fetch_add(1, Ordering::Relaxed)
                         }
                     };

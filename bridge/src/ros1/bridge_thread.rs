@@ -81,6 +81,8 @@ pub struct Ros1BridgeConfig {
     /// Where the operator services `~stop`, `~resume`, `~reset_fault` hand their commands
     /// (none: not advertised).
     pub operator: Option<crate::operator::OperatorDesk>,
+    /// Time between two `/diagnostics` messages (`ros.diagnostics_hz`).
+    pub diagnostics_period: Duration,
 }
 
 impl Ros1BridgeConfig {
@@ -99,6 +101,7 @@ impl Ros1BridgeConfig {
             queue: 8,
             operator: None,
             rosout: false,
+            diagnostics_period: Duration::from_millis(500),
         }
     }
 }
@@ -131,8 +134,12 @@ impl Ros1Bridge {
         if let Some(desk) = &cfg.operator {
             super::operator_services::advertise(&node, desk)?;
         }
-        let mut publisher =
-            TelemetryPublisher::new(&node, cfg.telemetry.clone(), &cfg.static_frames)?;
+        let mut publisher = TelemetryPublisher::new(
+            &node,
+            cfg.telemetry.clone(),
+            &cfg.static_frames,
+            cfg.diagnostics_period,
+        )?;
         let mut input =
             HumanInput::new(&node, &cfg.wrist_topic, &cfg.action_topic, &cfg.wrist_frame)?;
         if let Some(limits) = cfg.tf {

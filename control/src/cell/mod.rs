@@ -63,8 +63,8 @@ mod report;
 mod scoring;
 
 use config::validate;
-pub use gate::FUTURE_TOLERANCE_S;
 pub use config::{CellConfig, SETPOINT_LEAD_TIME};
+pub use gate::FUTURE_TOLERANCE_S;
 use scoring::PredictionScorer;
 
 /// Checks a cell configuration without building a cell (the same checks as [`Cell::new`]).
@@ -276,6 +276,11 @@ impl Cell {
         &self.telemetry
     }
 
+    /// The record, for the session's own fields (record number, clock origin, state).
+    pub(crate) fn telemetry_mut(&mut self) -> &mut Telemetry {
+        &mut self.telemetry
+    }
+
     /// The plan in force.
     pub fn plan(&self) -> &Plan {
         self.cfs.current()
@@ -361,6 +366,10 @@ impl Cell {
         self.telemetry.human.observations = earlier.human.observations;
         self.telemetry.human.rejected = earlier.human.rejected;
         self.telemetry.human.rejected_by_reason = earlier.human.rejected_by_reason;
+        self.telemetry.record = earlier.record;
+        self.telemetry.unix_origin_ns = earlier.unix_origin_ns;
+        self.telemetry.robot.state_seq = earlier.robot.state_seq;
+        self.telemetry.robot.state_received_at = earlier.robot.state_received_at;
     }
 
     /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).
