@@ -69,7 +69,7 @@ def on(ch, data):
                     by.get("out_of_bounds", 0) + by.get("too_fast", 0)))
     elif ch == "SEROCS_TIMING":
         m = timing_t.decode(data)
-        rows.append("T %d %d %r %d" % (m.tick, m.utime, m.jitter, m.deadline_misses))
+        rows.append("T %d %d %r %d %r" % (m.tick, m.utime, m.jitter, m.deadline_misses, m.t_cell))
 lc = lcm.LCM(url)
 lc.subscribe("SEROCS_.*", on)
 end = time.time() + 280.0
@@ -106,11 +106,19 @@ fn joints(s: &str) -> [f64; 6] {
 }
 
 fn parse_ticks(text: &str) -> Vec<Tick> {
+    // `utime` is Unix time of the tick; the session's own clock is timing_t's `t_cell`. One
+    // timing row gives the session's Unix origin, which places every row on session time.
+    let origin_us = text
+        .lines()
+        .map(|l| l.split(' ').collect::<Vec<_>>())
+        .find(|f| f[0] == "T" && f.len() > 5)
+        .map(|f| f[2].parse::<f64>().unwrap() - f[5].parse::<f64>().unwrap() * 1e6)
+        .expect("at least one SEROCS_TIMING message");
     let mut by_tick: std::collections::BTreeMap<u64, Tick> = Default::default();
     for line in text.lines().filter(|l| !l.is_empty()) {
         let f: Vec<&str> = line.split(' ').collect();
         let tick = by_tick.entry(f[1].parse().unwrap()).or_default();
-        tick.t = f[2].parse::<f64>().unwrap() * 1e-6;
+        tick.t = (f[2].parse::<f64>().unwrap() - origin_us) * 1e-6;
         match f[0] {
             "F" => {
                 tick.active = Some(f[3].parse().unwrap());
