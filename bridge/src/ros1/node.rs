@@ -166,6 +166,10 @@ pub(crate) struct Inner {
     services: Mutex<BTreeMap<String, Arc<SrvEntry>>>,
     service_connections: AtomicUsize,
     params: Mutex<Vec<PendingParam>>,
+    /// Parameters offered with [`Node::set_param_if_absent`]: defaults, offered again (under
+    /// the same rule) on every registration, because a restarted master's parameter server is
+    /// empty and a lab's tools (rviz, robot_state_publisher) need them there.
+    defaults: Mutex<Vec<PendingParam>>,
     stop: Arc<AtomicBool>,
     shutdown_requested: AtomicBool,
     /// Who asked for the shutdown over XML-RPC, and why (`rosnode kill`: "user request").
@@ -260,6 +264,9 @@ impl Inner {
             for s in self.services() {
                 s.registered.store(false, Ordering::Relaxed);
             }
+            if last_pid.is_some() {
+                self.requeue_defaults();
+            }
             *last_pid = Some(pid);
         }
         if !self.master_up.swap(true, Ordering::Relaxed) {
@@ -312,6 +319,16 @@ impl Inner {
         lock(&self.params).extend(failed);
     }
 
+    /// Queues every default again, still only-if-absent: written into a new master's empty
+    /// parameter server, left alone where the lab has already set its own.
+    fn requeue_defaults(&self) {
+        let defaults = lock(&self.defaults).clone();
+        let mut params = lock(&self.params);
+        for d in defaults {
+            push_bounded(&mut params, d);
+        }
+    }
+
     fn unregister_all(&self) {
         if !self.master_up.load(Ordering::Relaxed) {
             return;
@@ -332,6 +349,16 @@ impl Inner {
             }
         }
     }
+}
+
+/// Adds `param` to a parameter list, replacing an entry of the same key and dropping the
+/// oldest beyond [`MAX_PENDING_PARAMS`] (a misbehaving caller cannot grow it without bound).
+fn push_bounded(params: &mut Vec<PendingParam>, param: PendingParam) {
+    params.retain(|p| p.key != param.key);
+    if params.len() >= MAX_PENDING_PARAMS {
+        params.remove(0);
+    }
+    params.push(param);
 }
 
 fn registrar(inner: &Inner) {
@@ -514,6 +541,7 @@ impl Node {
             services: Mutex::new(BTreeMap::new()),
             service_connections: AtomicUsize::new(0),
             params: Mutex::new(Vec::new()),
+            defaults: Mutex::new(Vec::new()),
             stop: Arc::new(AtomicBool::new(false)),
             shutdown_requested: AtomicBool::new(false),
             shutdown_by: Mutex::new(None),
@@ -646,30 +674,37 @@ impl Node {
         self.inner.service(&name).map(|s| s.calls())
     }
 
-    /// Sets a parameter now if the master is up, else as soon as it appears.
+    /// Sets a parameter now if the master is up, else as soon as it appears. Written once: a
+    /// restarted master does not get it again (use [`Node::set_param_if_absent`] for that).
     pub fn set_param(&self, key: &str, value: Value) -> Result<(), NodeError> {
         self.queue_param(key, value, false)
     }
 
     /// Sets a parameter unless it already exists (e.g. `robot_description` from our URDF
-    /// when the lab did not load one), now or as soon as the master appears.
+    /// when the lab did not load one), now or as soon as the master appears, and again under
+    /// the same rule on every re-registration with a restarted master (whose parameter server
+    /// starts empty). A lab's own value is never overwritten.
     pub fn set_param_if_absent(&self, key: &str, value: Value) -> Result<(), NodeError> {
         self.queue_param(key, value, true)
     }
 
     fn queue_param(&self, key: &str, value: Value, only_if_absent: bool) -> Result<(), NodeError> {
         let key = self.inner.names.resolve(key)?;
-        let mut params = lock(&self.inner.params);
-        params.retain(|p| p.key != key);
-        if params.len() >= MAX_PENDING_PARAMS {
-            params.remove(0);
-        }
-        params.push(PendingParam {
+        let param = PendingParam {
             key,
             value,
             only_if_absent,
-        });
-        drop(params);
+        };
+        {
+            // A later set_param of the same key replaces the default: it is no longer ours to
+            // offer again.
+            let mut defaults = lock(&self.inner.defaults);
+            defaults.retain(|p| p.key != param.key);
+            if only_if_absent {
+                push_bounded(&mut defaults, param.clone());
+            }
+        }
+        push_bounded(&mut lock(&self.inner.params), param);
         self.inner.wake_registrar();
         Ok(())
     }
