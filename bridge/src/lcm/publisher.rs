@@ -216,6 +216,7 @@ impl<T: Send + 'static> LcmPublisher<T> {
                     }
                     let mut failed = None;
                     for (channel, bytes) in batch.iter() {
+                        let mut ok = true;
                         if let Some(s) = sender.as_mut() {
                             match s.publish(channel, bytes) {
                                 Ok(n) => {
@@ -224,17 +225,21 @@ impl<T: Send + 'static> LcmPublisher<T> {
                                 Err(e) => {
                                     c.errors.fetch_add(1, Ordering::Relaxed);
                                     failed.get_or_insert(e);
-                                    continue;
+                                    ok = false;
                                 }
                             }
                         }
+                        // The log is the session's own record, not a copy of the wire: a
+                        // network outage must not leave a hole in it.
                         if let Some(l) = log.as_mut()
                             && l.write_event(stamp, channel, bytes).is_err()
                         {
                             c.errors.fetch_add(1, Ordering::Relaxed);
-                            continue;
+                            ok = false;
                         }
-                        c.messages.fetch_add(1, Ordering::Relaxed);
+                        if ok {
+                            c.messages.fetch_add(1, Ordering::Relaxed);
+                        }
                     }
                     match failed {
                         Some(e) => {
@@ -433,6 +438,47 @@ mod tests {
             .unwrap()
             .is_some()));
         p.shutdown().unwrap();
+    }
+
+    #[test]
+    fn the_log_keeps_every_message_while_the_network_refuses_sends() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("down.lcmlog");
+        let config = PublisherConfig {
+            // Port 0 is refused by Linux with EINVAL: every send fails for real.
+            url: Some(LcmUrl {
+                group: SocketAddrV4::new(Ipv4Addr::new(239, 255, 76, 67), 0),
+                ttl: 0,
+                recv_buf_size: None,
+            }),
+            capacity: 64,
+            log_path: Some(path.clone()),
+        };
+        let publisher: LcmPublisher<f64> = LcmPublisher::spawn(
+            config,
+            Box::new(|x: &f64, _: &PublisherStats, b: &mut Batch| {
+                b.push(
+                    "X",
+                    &Vec3 {
+                        x: *x,
+                        y: 0.0,
+                        z: 0.0,
+                    },
+                )
+            }),
+        )
+        .unwrap();
+        for i in 0..20 {
+            publisher.offer(&f64::from(i));
+        }
+        let stats = publisher.shutdown().unwrap();
+        assert_eq!(stats.queue.dropped, 0);
+        assert!(stats.errors >= 20, "the sends did fail: {stats:?}");
+        let logged: Vec<f64> = EventLogReader::open(&path)
+            .unwrap()
+            .map(|e| Vec3::decode(&e.unwrap().data).unwrap().x)
+            .collect();
+        assert_eq!(logged, (0..20).map(f64::from).collect::<Vec<_>>());
     }
 
     #[test]
