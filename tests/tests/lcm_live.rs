@@ -31,6 +31,7 @@ fn record() -> Telemetry {
     let mut t = Telemetry::empty("lr-rls");
     t.t = 2.5;
     t.tick = 312;
+    t.record = 312;
     t.human.tracked = true;
     t.human.wrist_raw.x = 0.81;
     t.prediction.valid = true;
