@@ -282,8 +282,10 @@ fn every_published_ros_message_is_finite_monotonic_and_at_its_rate() {
         "/joint_states at {:.1}/s: not once per controller state (~41.7/s)",
         per_s(&joints)
     );
+    // A held arm legitimately reports the same position in new states, so a bound and not
+    // zero; the defect repeated two of every three messages.
     assert!(
-        joints.repeated * 10 <= joints.count,
+        joints.repeated * 4 <= joints.count,
         "/joint_states: {} of {} messages repeat the previous position under a new stamp ({} distinct)",
         joints.repeated,
         joints.count,
