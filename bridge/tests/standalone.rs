@@ -52,7 +52,19 @@ impl Outside {
                 cmd.env_remove(k);
             }
         }
-        cmd.output().expect("the copied binary starts")
+        // ETXTBSY: another test thread of this binary may fork while the copy's write handle
+        // is still open (a child inherits it until it execs), so the first exec of a freshly
+        // written file can fail; that race is the test harness's, not serocs'. Bounded retry.
+        let mut attempts = 0;
+        loop {
+            match cmd.output() {
+                Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy && attempts < 50 => {
+                    attempts += 1;
+                    std::thread::sleep(std::time::Duration::from_millis(20));
+                }
+                r => return r.expect("the copied binary starts"),
+            }
+        }
     }
 
     /// A 2 s session with ROS and LCM off and `extra` arguments, which must exit 0; returns
