@@ -409,14 +409,17 @@ fn motion_thread(
         };
         guard.1 = error_at;
         drop(guard);
-        let mut log = lock(&shared.fault_log);
-        match link.fault() {
-            Some(f) => log.note(Port::Motion, Some(f), true),
-            None => log.note(
-                Port::Motion,
-                link.last_error().filter(|_| !link.is_connected()),
-                false,
-            ),
+        // The connection serocs closes itself on shutdown is not a fault to report.
+        if !shared.shutdown.load(Ordering::Acquire) {
+            let mut log = lock(&shared.fault_log);
+            match link.fault() {
+                Some(f) => log.note(Port::Motion, Some(f), true),
+                None => log.note(
+                    Port::Motion,
+                    link.last_error().filter(|_| !link.is_connected()),
+                    false,
+                ),
+            }
         }
     };
     while !shared.shutdown.load(Ordering::Acquire) {
@@ -657,12 +660,14 @@ fn state_thread(config: FanucClientConfig, shared: Arc<Shared>) {
         {
             st.last_error = Some((e, now));
         }
-        lock(&shared.fault_log).note(
-            Port::State,
-            link.last_error()
-                .filter(|_| !link.is_connected() || link.wants_disconnect()),
-            false,
-        );
+        if !shared.shutdown.load(Ordering::Acquire) {
+            lock(&shared.fault_log).note(
+                Port::State,
+                link.last_error()
+                    .filter(|_| !link.is_connected() || link.wants_disconnect()),
+                false,
+            );
+        }
         st.counts = link.counts();
     };
     while !shared.shutdown.load(Ordering::Acquire) {
