@@ -204,6 +204,12 @@ fn every_published_ros_message_is_finite_monotonic_and_at_its_rate() {
         assert!(Instant::now() < deadline, "rosbag record did not stop");
         std::thread::sleep(Duration::from_millis(100));
     }
+    // rosbag's Python wrapper forwards SIGINT to its recorder and exits at once; the recorder
+    // closes the bag (renames live.bag.active) after, later under load: wait for it, bounded.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !bag.exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
     assert!(bag.exists(), "no bag at {}", bag.display());
 
     let mut py = master.command(PYTHON);
