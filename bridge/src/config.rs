@@ -86,8 +86,8 @@ pub struct ControllerConfig {
     /// The controller's real speed, a fraction of the URDF velocity limits, in (0, 1].
     /// Default 1. The stock KAREL `ros_relay` ignores the streamed velocity and moves at its
     /// `move_speed` (20 %) times the pendant override: set that here (0.2) for a real
-    /// controller. The cell commands for it (`CellConfig::speed_override`); in mode `sim` the
-    /// embedded simulator moves at it.
+    /// controller. The cell commands for it (`CellConfig::speed_override`); the embedded
+    /// simulator's own speed is `sim.speed_override`.
     pub speed_override: f64,
     /// How motion resumes after a link fault: `auto` (bounded retries, then latch) or
     /// `operator` (every fault latches until `reset_fault`). Default `auto`
@@ -580,12 +580,18 @@ pub struct SimSection {
     /// user soft limits tighter than the URDF, answering FAILURE to a point outside them.
     /// Default 1.
     pub joint_range_scale: f64,
+    /// The simulated controller's real speed, a fraction of the URDF velocity limits, in
+    /// (0, 1]: 0.2 is the stock KAREL driver's fixed 20 %. Independent of
+    /// `controller.speed_override` (what the cell commands for), so a mismatch can be
+    /// rehearsed. Default 1.
+    pub speed_override: f64,
 }
 
 impl Default for SimSection {
     fn default() -> Self {
         Self {
             joint_range_scale: 1.0,
+            speed_override: 1.0,
         }
     }
 }

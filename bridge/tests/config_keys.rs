@@ -79,6 +79,7 @@ fn alternative(key: &str, dirs: &Dirs) -> Option<(Vec<String>, String)> {
         "controller.speed_override" => plain("0.2"),
         "controller.resume" => plain("\"operator\""),
         "sim.joint_range_scale" => plain("0.5"),
+        "sim.speed_override" => plain("0.2"),
         "human.source" => plain("ros"),
         "human.topic" => plain("/vision/wrist"),
         "human.frame" => plain("world"),

@@ -166,7 +166,7 @@ impl RunConfig {
                     initial_positions: initial,
                     byte_order,
                     conversion,
-                    speed_override: c.speed_override,
+                    speed_override: self.sim.speed_override,
                     ..SimConfig::ephemeral()
                 };
                 // `sim.joint_range_scale`: soft limits around the start pose.

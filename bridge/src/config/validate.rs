@@ -106,6 +106,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         c.sim.joint_range_scale,
         JOINT_RANGE_SCALE,
     );
+    k.0.check("sim.speed_override", c.sim.speed_override, Range::FRACTION);
 
     // Empty is the embedded URDF; a named file must exist (its contents are checked when the
     // model is built, by `assets::RobotAsset::load`, naming this key too).
