@@ -70,3 +70,17 @@ pub fn serocs_binary() -> PathBuf {
         .unwrap_or_else(|| workspace_root().join("target"))
         .join("debug/serocs")
 }
+
+/// Reads a child's output stream to the end on a thread of its own (a child blocks when a pipe
+/// nobody reads fills up), giving the text when joined; `None` gives an empty text.
+pub fn drain(
+    stream: Option<impl std::io::Read + Send + 'static>,
+) -> std::thread::JoinHandle<String> {
+    std::thread::spawn(move || {
+        let mut s = String::new();
+        if let Some(mut r) = stream {
+            let _ = r.read_to_string(&mut s);
+        }
+        s
+    })
+}

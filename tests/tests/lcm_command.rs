@@ -6,11 +6,10 @@
 
 mod lcm_support;
 
-use std::io::Read as _;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serocs_tests::{serocs_binary, workspace_root};
+use serocs_tests::{drain, serocs_binary, workspace_root};
 
 /// The operator: waits until serocs publishes, then sends its requests one at a time and
 /// prints each reply and whether `operator_stop` is active afterwards.
@@ -84,22 +83,7 @@ fn python_lcm_stops_and_resumes_serocs_run() {
             .spawn()
             .expect("serocs starts"),
     );
-    let stdout = {
-        let mut out = child.0.stdout.take().unwrap();
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = out.read_to_string(&mut s);
-            s
-        })
-    };
-    let stderr = {
-        let mut err = child.0.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = err.read_to_string(&mut s);
-            s
-        })
-    };
+    let (stdout, stderr) = (drain(child.0.stdout.take()), drain(child.0.stderr.take()));
     let operator = lcm_support::spawn_python(&python, &pydir, OPERATOR, &[&url]);
     let out = operator.wait_with_output().unwrap();
     let said = String::from_utf8_lossy(&out.stdout).to_string();

@@ -11,7 +11,7 @@ use ros1_support::*;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serocs_tests::{serocs_binary, workspace_root};
+use serocs_tests::{drain, serocs_binary, workspace_root};
 
 /// Kills the child on drop (a failed assertion must not leave serocs running).
 struct Reaper(Child);
@@ -44,17 +44,6 @@ fn serocs_run(master: &Master, seconds: u32, sets: &[&str]) -> Reaper {
             .spawn()
             .expect("serocs starts"),
     )
-}
-
-/// Collects a child's stream on a thread (so a full pipe never stalls it).
-fn drain(stream: Option<impl std::io::Read + Send + 'static>) -> std::thread::JoinHandle<String> {
-    std::thread::spawn(move || {
-        let mut s = String::new();
-        if let Some(mut r) = stream {
-            let _ = r.read_to_string(&mut s);
-        }
-        s
-    })
 }
 
 /// `/robot_description` as the master holds it (rospy's `get_param`, so the text is not

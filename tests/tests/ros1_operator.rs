@@ -7,11 +7,10 @@
 mod ros1_support;
 
 use ros1_support::*;
-use std::io::Read as _;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use serocs_tests::{serocs_binary, workspace_root};
+use serocs_tests::{drain, serocs_binary, workspace_root};
 
 /// Kills the child on drop (a failed assertion must not leave serocs running).
 struct Reaper(Child);
@@ -110,22 +109,7 @@ fn operator_services_rosout_and_rosnode_kill_against_serocs_run() {
             .spawn()
             .expect("serocs starts"),
     );
-    let stdout = {
-        let mut out = child.0.stdout.take().unwrap();
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = out.read_to_string(&mut s);
-            s
-        })
-    };
-    let stderr = {
-        let mut err = child.0.stderr.take().unwrap();
-        std::thread::spawn(move || {
-            let mut s = String::new();
-            let _ = err.read_to_string(&mut s);
-            s
-        })
-    };
+    let (stdout, stderr) = (drain(child.0.stdout.take()), drain(child.0.stderr.take()));
     // The services are registered once the node is up.
     let deadline = Instant::now() + Duration::from_secs(120);
     loop {

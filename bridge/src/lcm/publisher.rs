@@ -440,6 +440,24 @@ mod tests {
         p.shutdown().unwrap();
     }
 
+    /// A publisher of each offered `f64` as a `Vec3 { x, 0, 0 }` on channel `X`.
+    fn x_publisher(config: PublisherConfig) -> LcmPublisher<f64> {
+        LcmPublisher::spawn(
+            config,
+            Box::new(|x: &f64, _: &PublisherStats, b: &mut Batch| {
+                b.push(
+                    "X",
+                    &Vec3 {
+                        x: *x,
+                        y: 0.0,
+                        z: 0.0,
+                    },
+                )
+            }),
+        )
+        .unwrap()
+    }
+
     #[test]
     fn the_log_keeps_every_message_while_the_network_refuses_sends() {
         let dir = tempfile::tempdir().unwrap();
@@ -454,20 +472,7 @@ mod tests {
             capacity: 64,
             log_path: Some(path.clone()),
         };
-        let publisher: LcmPublisher<f64> = LcmPublisher::spawn(
-            config,
-            Box::new(|x: &f64, _: &PublisherStats, b: &mut Batch| {
-                b.push(
-                    "X",
-                    &Vec3 {
-                        x: *x,
-                        y: 0.0,
-                        z: 0.0,
-                    },
-                )
-            }),
-        )
-        .unwrap();
+        let publisher = x_publisher(config);
         for i in 0..20 {
             publisher.offer(&f64::from(i));
         }
@@ -490,20 +495,7 @@ mod tests {
             capacity: 4,
             log_path: Some(path.clone()),
         };
-        let publisher: LcmPublisher<f64> = LcmPublisher::spawn(
-            config,
-            Box::new(|x: &f64, _: &PublisherStats, b: &mut Batch| {
-                b.push(
-                    "X",
-                    &Vec3 {
-                        x: *x,
-                        y: 0.0,
-                        z: 0.0,
-                    },
-                )
-            }),
-        )
-        .unwrap();
+        let publisher = x_publisher(config);
         for i in 0..1000 {
             publisher.offer(&f64::from(i));
         }
