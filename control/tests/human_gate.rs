@@ -7,24 +7,12 @@ mod fixture;
 use nalgebra::Vector3;
 use serocs_control::cell::{CellConfig, HumanObservation};
 use serocs_control::predict::PredictorKind;
-use serocs_control::robot::JointVector;
-use serocs_control::session::{ControllerState, MotionCommand, Session, SessionInput};
+use serocs_control::session::{MotionCommand, Session, SessionInput};
 use serocs_control::telemetry::{RejectReason, fault};
 
-use fixture::fixture;
+use fixture::{fixture, state};
 
 const PERIOD: f64 = 1.0 / 125.0;
-
-fn state(seq: u64, at: f64, q: JointVector) -> ControllerState {
-    ControllerState {
-        q,
-        qd: Some(JointVector::zeros()),
-        received_at: at,
-        seq,
-        estop: false,
-        drives_off: false,
-    }
-}
 
 fn session(kind: PredictorKind, cfg: CellConfig) -> Session {
     let f = fixture();

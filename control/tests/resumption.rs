@@ -5,7 +5,7 @@
 
 mod fixture;
 
-use serocs_control::cell::{CellConfig, HumanObservation};
+use serocs_control::cell::CellConfig;
 use serocs_control::motion::MotionLimits;
 use serocs_control::predict::PredictorKind;
 use serocs_control::robot::JointVector;
@@ -18,16 +18,7 @@ use serocs_control::sim::controller_link::{
 };
 use serocs_control::telemetry::{LinkFaultKind, fault};
 
-use fixture::fixture;
-
-fn far_human(t: f64) -> [HumanObservation; 1] {
-    [HumanObservation {
-        t_capture: t,
-        wrist: nalgebra::Vector3::new(1.0, -0.4, 0.3),
-        elbow: None,
-        action: 0,
-    }]
-}
+use fixture::{far_human, fixture};
 
 fn session() -> Session {
     let f = fixture();

@@ -4,41 +4,19 @@
 
 mod fixture;
 
-use serocs_control::cell::{CellConfig, HumanObservation};
+use serocs_control::cell::CellConfig;
 
-use fixture::fixture;
+use fixture::{far_human, fixture, state};
 use serocs_control::data::synthetic::{MotionPath, SubjectParams};
 use serocs_control::motion::MotionLimits;
 use serocs_control::predict::PredictorKind;
 use serocs_control::robot::JointVector;
-use serocs_control::session::{
-    ControllerState, MotionCommand, OperatorCommand, Session, SessionInput, TickTrigger,
-};
+use serocs_control::session::{MotionCommand, OperatorCommand, Session, SessionInput, TickTrigger};
 use serocs_control::sim::controller_link::{
     InjectedFault, LinkFaultWindow, LinkModel, SimulatedLink,
 };
 use serocs_control::study::{Reference, StudyConfig, TrialSpec, reference_run, run_trial};
 use serocs_control::telemetry::fault;
-
-fn far_human(t: f64) -> [HumanObservation; 1] {
-    [HumanObservation {
-        t_capture: t,
-        wrist: nalgebra::Vector3::new(1.0, -0.4, 0.3),
-        elbow: None,
-        action: 0,
-    }]
-}
-
-fn state(seq: u64, at: f64, q: JointVector) -> ControllerState {
-    ControllerState {
-        q,
-        qd: Some(JointVector::zeros()),
-        received_at: at,
-        seq,
-        estop: false,
-        drives_off: false,
-    }
-}
 
 #[test]
 fn a_session_waiting_for_models_publishes_the_robot_and_holds() {
