@@ -24,7 +24,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use nalgebra::Vector3;
-use serocs_control::cell::HumanObservation;
+use serocs_control::cell::{FUTURE_TOLERANCE_S, HumanObservation};
 use serocs_control::data::synthetic::{MotionPath, SubjectParams};
 use serocs_control::data::{DataError, Trajectory};
 use serocs_control::sim::HumanMotion;
@@ -297,6 +297,9 @@ pub struct HumanFeed {
     throttles: Throttles<{ RejectReason::COUNT }>,
     observations: u64,
     superseded: u64,
+    /// A received sample captured after the tick that polled it (see [`poll`](Self::poll)),
+    /// kept for the next tick. One slot: the queue behind it keeps its order.
+    held: Option<HumanObservation>,
 }
 
 impl std::fmt::Debug for HumanFeed {
@@ -354,6 +357,7 @@ impl HumanFeed {
             throttles: Throttles::default(),
             observations: 0,
             superseded: 0,
+            held: None,
         }
     }
 
@@ -406,7 +410,29 @@ impl HumanFeed {
     /// The oldest observation not handed out yet that became available by cell time `t`
     /// (for the simulated tracker: its newest frame), if any. Never blocks. An unknown action
     /// label becomes 0.
+    ///
+    /// A tick runs a little after its time `t` (jitter, an event tick's bookkeeping), so a
+    /// fast tracker's sample captured after `t` may already be waiting. It belongs to a later
+    /// tick: it is held (one slot, the queue behind it keeps its order) until the tick time
+    /// reaches its capture time, instead of reaching the gate as `future` (a 250 Hz tracker
+    /// was rejected once in a few runs under load). A capture time beyond the present
+    /// itself is not held: that is a tracker clock running ahead, which the gate rejects.
     pub fn poll(&mut self, t: f64) -> Option<HumanObservation> {
+        let present = self.session_time(Instant::now());
+        self.poll_at(t, present)
+    }
+
+    /// [`poll`](Self::poll) with the session time of the present given.
+    fn poll_at(&mut self, t: f64, present: f64) -> Option<HumanObservation> {
+        let due = |o: &HumanObservation| o.t_capture <= t + FUTURE_TOLERANCE_S;
+        if let Some(h) = self.held {
+            if !due(&h) {
+                return None;
+            }
+            self.held = None;
+            self.observations += 1;
+            return Some(h);
+        }
         let (o, received) = match &mut self.source {
             Source::Sensed { motion, sensor } => {
                 (sensor.poll(t, motion.as_ref()).map(from_observation), None)
@@ -434,6 +460,10 @@ impl HumanFeed {
         let mut o = o?;
         if let Some((at, age)) = received {
             o.t_capture = self.received(at, age);
+            if !due(&o) && o.t_capture <= present + FUTURE_TOLERANCE_S {
+                self.held = Some(o);
+                return None;
+            }
         }
         self.observations += 1;
         Some(o)
@@ -569,6 +599,46 @@ mod tests {
         });
         let o = feed.poll(0.71).unwrap();
         assert!(o.t_capture <= 0.7 + 1e-9, "{}", o.t_capture);
+    }
+
+    #[test]
+    fn a_sample_captured_after_the_tick_waits_for_the_next_and_a_future_one_does_not() {
+        let queue = DropOldest::new(8);
+        let origin = Instant::now();
+        let mut feed = HumanFeed::ros(queue.clone());
+        feed.set_origin(origin);
+        // Received 1.010 s into the session, captured at 1.000, 1.004 and 1.008 s.
+        let at = origin + std::time::Duration::from_millis(1010);
+        for (i, age) in [0.010, 0.006, 0.002].into_iter().enumerate() {
+            queue.push(RosHumanSample {
+                stamp: Default::default(),
+                received: at,
+                age_at_receipt: age,
+                wrist: Vector3::new(1.0, 0.0, i as f64),
+                action: None,
+            });
+        }
+        // The tick of t = 1.000 runs late, at 1.011: it gets the first sample only.
+        let o = feed.poll_at(1.000, 1.011).unwrap();
+        assert!((o.t_capture - 1.000).abs() < 1e-9);
+        assert!(feed.poll_at(1.000, 1.011).is_none(), "1.004 s is held");
+        assert_eq!(feed.observations(), 1);
+        // The next tick, t = 1.008, gets both in order.
+        let a = feed.poll_at(1.008, 1.012).unwrap();
+        let b = feed.poll_at(1.008, 1.012).unwrap();
+        assert_eq!((a.wrist.z, b.wrist.z), (1.0, 2.0));
+        assert!(feed.poll_at(1.008, 1.012).is_none());
+        // A capture time beyond the present (a tracker clock further ahead than the
+        // correction bound) is not held back until it looks fresh: the gate rejects it.
+        queue.push(RosHumanSample {
+            stamp: Default::default(),
+            received: origin + std::time::Duration::from_millis(1100),
+            age_at_receipt: -1.0,
+            wrist: Vector3::new(1.0, 0.0, 3.0),
+            action: None,
+        });
+        let f = feed.poll_at(1.100, 1.101).unwrap();
+        assert!(f.t_capture > 1.101 + FUTURE_TOLERANCE_S, "{}", f.t_capture);
     }
 
     #[test]

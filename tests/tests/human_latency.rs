@@ -111,6 +111,17 @@ struct Ages {
     truth: Vec<f64>,
     rejected: u64,
     source: String,
+    /// serocs' own log (warnings and up), shown when a check fails.
+    log: String,
+}
+
+/// Held by each test for its whole run, trackers included: these are latency measurements
+/// of 1–3 ms, and three trackers plus three serocs processes on two cores measure the
+/// machine, not serocs.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
 /// Runs `serocs run` for [`RUN_S`] with `sets`, while the python LCM script listens (and
@@ -182,6 +193,7 @@ fn measure(
         truth: Vec::new(),
         rejected: 0,
         source: String::new(),
+        log: String::from_utf8_lossy(&out.stderr).to_string(),
     };
     let mut first: Option<f64> = None;
     for line in text.lines() {
@@ -254,11 +266,13 @@ fn check(what: &str, tracker_period: f64, transport: f64, mut ages: Ages) {
     );
     assert_eq!(
         ages.rejected, 0,
-        "{what}: a plausible tracker is not rejected"
+        "{what}: a plausible tracker is not rejected; serocs logged:\n{}",
+        ages.log
     );
 }
 
 fn lcm_tracker(rate: f64, port_offset: u16) {
+    let _serial = one_at_a_time();
     if lcm_support::python().is_none() {
         return;
     }
@@ -295,6 +309,7 @@ fn lcm_tracker_at_1_khz_is_consumed_fresh() {
 
 #[test]
 fn rospy_tracker_at_250_hz_is_consumed_fresh() {
+    let _serial = one_at_a_time();
     let Some(master) = ros1_support::Master::start() else {
         return;
     };

@@ -106,7 +106,14 @@ impl HumanInputSubscriber {
                 let mut malformed_seen = 0;
                 while !s.load(Ordering::Relaxed) {
                     let got = rx.recv_timeout(Duration::from_millis(50));
+                    // Both clocks are read together, before anything that may be preempted:
+                    // the capture time is `received − (now_us − utime)`, so a delay between
+                    // the two reads shifts it earlier by that delay; at 1 kHz a 1 ms shift
+                    // put a sample before its predecessor (rejected as out of order).
                     let received = Instant::now();
+                    let now_us = std::time::SystemTime::now()
+                        .duration_since(std::time::UNIX_EPOCH)
+                        .map_or(0, |d| d.as_micros() as i64);
                     let transport = rx.stats();
                     if let Ok(mut t) = c.transport.lock() {
                         *t = transport;
@@ -130,9 +137,6 @@ impl HumanInputSubscriber {
                         Ok(m) => match HumanSample::from_message(m, origin_utime) {
                             Ok(sample) => {
                                 c.samples.fetch_add(1, Ordering::Relaxed);
-                                let now_us = std::time::SystemTime::now()
-                                    .duration_since(std::time::UNIX_EPOCH)
-                                    .map_or(0, |d| d.as_micros() as i64);
                                 q.push(ReceivedSample {
                                     sample,
                                     received,
