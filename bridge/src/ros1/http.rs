@@ -137,6 +137,21 @@ pub fn read_message_limited(r: &mut impl BufRead, max_body: usize) -> Result<Mes
     })
 }
 
+/// Parses one message from the start of `buf` (sans-IO, for the node's event-loop server):
+/// `Ok(None)` while it is incomplete, else the message and the bytes it used. Bounded as
+/// [`read_message_limited`] is: a head over [`MAX_HEAD`] or a body over `max_body` is an error
+/// as soon as the buffer shows it, before the rest arrives.
+pub fn parse_message(buf: &[u8], max_body: usize) -> Result<Option<(Message, usize)>, HttpError> {
+    let mut rest = buf;
+    match read_message_limited(&mut rest, max_body) {
+        Ok(m) => Ok(Some((m, buf.len() - rest.len()))),
+        // Over a slice, "closed" and an early end both mean: not all here yet.
+        Err(HttpError::Closed) => Ok(None),
+        Err(HttpError::Io(e)) if e.kind() == io::ErrorKind::UnexpectedEof => Ok(None),
+        Err(e) => Err(e),
+    }
+}
+
 /// Writes an XML-RPC POST request.
 pub fn write_request(w: &mut impl Write, host: &str, body: &str) -> io::Result<()> {
     let head = format!(
@@ -224,6 +239,38 @@ mod tests {
         assert!(matches!(
             read_message(&mut io::BufReader::new(&b""[..])),
             Err(HttpError::Closed)
+        ));
+    }
+
+    #[test]
+    fn a_buffered_request_parses_only_when_complete() {
+        let raw = b"POST / HTTP/1.1\r\nContent-Length: 5\r\n\r\nhelloPOST / HTTP/1.1\r\n";
+        let head_end = raw.len() - b"helloPOST / HTTP/1.1\r\n".len();
+        for cut in [0, 1, 10, head_end, head_end + 4] {
+            assert!(
+                parse_message(&raw[..cut], MAX_REQUEST_BODY)
+                    .unwrap()
+                    .is_none(),
+                "{cut} bytes are not a request yet"
+            );
+        }
+        let (m, used) = parse_message(raw, MAX_REQUEST_BODY).unwrap().unwrap();
+        assert_eq!(m.body, b"hello");
+        assert_eq!(
+            used,
+            head_end + 5,
+            "the next request's bytes stay in the buffer"
+        );
+        // Bounds apply to a partial buffer: an oversized length is refused at once.
+        let huge = b"POST / HTTP/1.1\r\nContent-Length: 2000000\r\n\r\n";
+        assert!(matches!(
+            parse_message(huge, MAX_REQUEST_BODY),
+            Err(HttpError::BadLength(_))
+        ));
+        let long = vec![b'a'; MAX_HEAD + 1];
+        assert!(matches!(
+            parse_message(&long, MAX_REQUEST_BODY),
+            Err(HttpError::HeadTooLong)
         ));
     }
 

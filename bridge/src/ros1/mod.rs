@@ -5,8 +5,11 @@
 //! `/rosout`.
 //!
 //! Layers: [`xmlrpc`], [`http`] and [`header`] are pure codecs over bytes; [`names`] is pure;
-//! [`rpc`], [`master`], [`slave`], [`publisher`], [`subscriber`], [`service`] and [`node`] are
-//! the thin std-socket transport, one thread per connection, every queue bounded.
+//! [`rpc`], [`master`], [`slave`], [`tcpros`], [`publisher`], [`subscriber`], [`service`] and
+//! [`node`] are the thin std-socket transport, every queue bounded. The two servers (XML-RPC,
+//! and the TCPROS handshake) are one event-loop thread each over a bounded [`server`]
+//! connection table; a thread is spent only on an established subscriber or service
+//! connection.
 //!
 //! ```no_run
 //! use serocs_bridge::ros1::{Node, NodeOptions, msgs::sensor_msgs::JointState};
@@ -28,9 +31,11 @@ pub mod publisher;
 pub mod robot_frames;
 pub mod rosout;
 pub mod rpc;
+pub mod server;
 pub mod service;
 pub mod slave;
 pub mod subscriber;
+pub mod tcpros;
 pub mod telemetry;
 pub mod tf;
 pub mod tf_buffer;

@@ -7,15 +7,15 @@
 //! control loop go on regardless.
 //!
 //! Services ([`Node::advertise_service`]) share the TCPROS port, as in roscpp: a connection
-//! header with a `service` field goes to [`service::serve`], at most
-//! [`service::MAX_SERVICE_CONNECTIONS`] at once; they are registered with the master as
+//! header with a `service` field goes to [`super::service::serve`], at most
+//! [`super::service::MAX_SERVICE_CONNECTIONS`] at once; they are registered with the master as
 //! `rosrpc://host:port` on the same path as the topics (again after a master restart).
 
-use super::header::Header;
 use super::master::MasterClient;
 use super::names::{self, NameError, Names};
-use super::publisher::{self, PubTopic, Publisher};
-use super::service::{self, SrvEntry};
+use super::publisher::{PubTopic, Publisher};
+use super::server::ServerStats;
+use super::service::SrvEntry;
 use super::slave;
 use super::subscriber::{LinkContext, SubTopic, Subscriber};
 use super::xmlrpc::Value;
@@ -23,7 +23,7 @@ use crate::sync::lock;
 use serocs_ros1_msgs::{RosMessage, RosService, Time, rosgraph_msgs, std_msgs};
 use std::collections::BTreeMap;
 use std::marker::PhantomData;
-use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, TcpStream, ToSocketAddrs};
+use std::net::{IpAddr, Ipv4Addr, SocketAddr, TcpListener, ToSocketAddrs};
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -31,8 +31,8 @@ use std::time::Duration;
 
 /// How often the registrar probes an absent master (and re-checks a present one).
 pub const MASTER_RETRY: Duration = Duration::from_millis(500);
-/// Most TCPROS connections (all topics) handled at once.
-pub const MAX_TCPROS_CONNECTIONS: usize = 256;
+/// Most established TCPROS connections (all topics) at once; see [`super::tcpros`].
+pub use super::tcpros::MAX_TCPROS_CONNECTIONS;
 /// Most parameter writes waiting for the master.
 pub const MAX_PENDING_PARAMS: usize = 64;
 
@@ -164,18 +164,20 @@ pub(crate) struct Inner {
     pubs: Mutex<BTreeMap<String, Arc<PubTopic>>>,
     subs: Mutex<BTreeMap<String, Arc<SubTopic>>>,
     services: Mutex<BTreeMap<String, Arc<SrvEntry>>>,
-    service_connections: AtomicUsize,
+    pub(crate) service_connections: AtomicUsize,
+    /// The refusal and closure counters of the XML-RPC and TCPROS servers.
+    pub(crate) server_stats: Arc<ServerStats>,
     params: Mutex<Vec<PendingParam>>,
     /// Parameters offered with [`Node::set_param_if_absent`]: defaults, offered again (under
     /// the same rule) on every registration, because a restarted master's parameter server is
     /// empty and a lab's tools (rviz, robot_state_publisher) need them there.
     defaults: Mutex<Vec<PendingParam>>,
-    stop: Arc<AtomicBool>,
+    pub(crate) stop: Arc<AtomicBool>,
     shutdown_requested: AtomicBool,
     /// Who asked for the shutdown over XML-RPC, and why (`rosnode kill`: "user request").
     shutdown_by: Mutex<Option<ShutdownRequest>>,
     master_up: AtomicBool,
-    next_id: Arc<AtomicU32>,
+    pub(crate) next_id: Arc<AtomicU32>,
     wake: (Mutex<bool>, std::sync::Condvar),
 }
 
@@ -372,107 +374,6 @@ fn registrar(inner: &Inner) {
     }
 }
 
-fn tcpros_accept(listener: TcpListener, inner: Arc<Inner>) {
-    let active = Arc::new(AtomicUsize::new(0));
-    while !inner.stopped() {
-        match listener.accept() {
-            Ok((stream, _)) => {
-                if active.load(Ordering::Relaxed) >= MAX_TCPROS_CONNECTIONS {
-                    tracing::warn!("TCPROS connection limit reached; closing a new connection");
-                    continue;
-                }
-                active.fetch_add(1, Ordering::Relaxed);
-                let inner = Arc::clone(&inner);
-                let active2 = Arc::clone(&active);
-                let spawned =
-                    std::thread::Builder::new()
-                        .name("ros1-pub".into())
-                        .spawn(move || {
-                            if let Err(e) = serve_tcpros(stream, &inner) {
-                                tracing::debug!("TCPROS connection ended: {e}");
-                            }
-                            active2.fetch_sub(1, Ordering::Relaxed);
-                        });
-                if spawned.is_err() {
-                    active.fetch_sub(1, Ordering::Relaxed);
-                }
-            }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(10));
-            }
-            Err(e) => {
-                tracing::warn!("TCPROS accept: {e}");
-                std::thread::sleep(Duration::from_millis(100));
-            }
-        }
-    }
-}
-
-fn serve_tcpros(stream: TcpStream, inner: &Inner) -> std::io::Result<()> {
-    stream.set_nonblocking(false)?;
-    stream.set_read_timeout(Some(Duration::from_secs(5)))?;
-    stream.set_write_timeout(Some(Duration::from_secs(5)))?;
-    let header = Header::read_from(&mut &stream)?;
-    let refuse = |text: String| -> std::io::Result<()> {
-        tracing::error!(
-            caller = header.get("callerid").unwrap_or("?"),
-            "refusing TCPROS subscriber: {text}"
-        );
-        Header::new([("error", text)]).write_to(&mut &stream)
-    };
-    if let Some(name) = header.get("service") {
-        let Some(entry) = inner.service(name) else {
-            return refuse(format!(
-                "no service [{name}] provided by {}",
-                inner.names.node_name()
-            ));
-        };
-        if inner.service_connections.fetch_add(1, Ordering::Relaxed)
-            >= service::MAX_SERVICE_CONNECTIONS
-        {
-            inner.service_connections.fetch_sub(1, Ordering::Relaxed);
-            return refuse(format!(
-                "too many connections to the services of {} (at most {})",
-                inner.names.node_name(),
-                service::MAX_SERVICE_CONNECTIONS
-            ));
-        }
-        let result = service::serve(
-            &stream,
-            &header,
-            &entry,
-            inner.names.node_name(),
-            &inner.stop,
-        );
-        inner.service_connections.fetch_sub(1, Ordering::Relaxed);
-        return result;
-    }
-    let topic_name = header.get("topic").unwrap_or("");
-    let Some(topic) = inner.publication(topic_name) else {
-        return refuse(format!(
-            "no topic [{topic_name}] published by {}",
-            inner.names.node_name()
-        ));
-    };
-    if let Err(text) =
-        publisher::check_subscriber_header(&header, &topic.name, topic.msg_type, topic.md5sum)
-    {
-        return refuse(text);
-    }
-    if topic.connection_count() >= publisher::MAX_CONNECTIONS_PER_TOPIC {
-        return refuse(format!("too many subscribers on [{}]", topic.name));
-    }
-    if header.get("tcp_nodelay") == Some("1") {
-        stream.set_nodelay(true)?;
-    }
-    topic
-        .reply_header(inner.names.node_name())
-        .write_to(&mut &stream)?;
-    let subscriber = header.get("callerid").unwrap_or("").to_string();
-    let id = inner.next_id.fetch_add(1, Ordering::Relaxed);
-    topic.serve(id, subscriber, stream, &inner.stop)
-}
-
 /// A running ROS 1 node. Dropping it shuts it down.
 pub struct Node {
     inner: Arc<Inner>,
@@ -540,6 +441,7 @@ impl Node {
             subs: Mutex::new(BTreeMap::new()),
             services: Mutex::new(BTreeMap::new()),
             service_connections: AtomicUsize::new(0),
+            server_stats: Arc::default(),
             params: Mutex::new(Vec::new()),
             defaults: Mutex::new(Vec::new()),
             stop: Arc::new(AtomicBool::new(false)),
@@ -560,7 +462,7 @@ impl Node {
         threads.push(
             std::thread::Builder::new()
                 .name("ros1-tcpros-accept".into())
-                .spawn(move || tcpros_accept(tcp_listener, i))?,
+                .spawn(move || super::tcpros::serve(tcp_listener, i))?,
         );
         let i = Arc::clone(&inner);
         threads.push(
@@ -666,6 +568,12 @@ impl Node {
         lock(&self.inner.services).insert(name, entry);
         self.inner.wake_registrar();
         Ok(())
+    }
+
+    /// The refusal and closure counters of the node's XML-RPC and TCPROS servers (shared:
+    /// read them at any time, e.g. for `/diagnostics`).
+    pub fn server_stats(&self) -> Arc<ServerStats> {
+        Arc::clone(&self.inner.server_stats)
     }
 
     /// Calls answered so far by the service `name` (resolved), `None` when not advertised.

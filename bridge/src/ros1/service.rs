@@ -7,9 +7,9 @@
 //! text), [`reply_header`] is the server's header, [`encode_response`] frames a reply (one
 //! `ok` byte, then the `u32`-length-prefixed serialised response, or an error text when `ok`
 //! is 0) and [`read_request`] reads one bounded request frame. [`serve`] is the thin
-//! transport: one thread per connection (the node's TCPROS accept loop), at most
-//! [`MAX_SERVICE_CONNECTIONS`] at once, a non-persistent connection closed after its one
-//! response.
+//! transport: one thread per connection once its header is complete (the handshake runs on
+//! the TCPROS event loop, [`super::tcpros`]), at most [`MAX_SERVICE_CONNECTIONS`] at once, a
+//! non-persistent connection closed after its one response.
 
 use super::header::Header;
 use serocs_ros1_msgs::{RosMessage, RosService};
@@ -165,10 +165,12 @@ impl SrvEntry {
     }
 }
 
-/// Serves one service connection whose header is already read: the handshake, then one call
-/// (or, persistent, calls until the client closes, idles out, or the node stops).
+/// Serves one service connection whose header is already read (`already_read`: the bytes
+/// that came in behind the header, the start of the first request): the handshake, then one
+/// call (or, persistent, calls until the client closes, idles out, or the node stops).
 pub(crate) fn serve(
     stream: &TcpStream,
+    already_read: &[u8],
     header: &Header,
     entry: &SrvEntry,
     caller_id: &str,
@@ -187,8 +189,9 @@ pub(crate) fn serve(
     };
     stream.set_read_timeout(Some(IDLE_TIMEOUT))?;
     let caller = header.get("callerid").unwrap_or("?");
+    let mut input = already_read.chain(stream);
     while !stop.load(Ordering::Relaxed) {
-        let Some(body) = read_request(&mut &*stream)? else {
+        let Some(body) = read_request(&mut input)? else {
             return Ok(());
         };
         let result = (entry.handler)(&body);

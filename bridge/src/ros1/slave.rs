@@ -6,16 +6,26 @@
 
 use super::node::Inner;
 use super::rpc::reply;
+use super::server::{
+    Backoff, ClosureLog, Conn, ConnTable, Entry, Limits, ReadOutcome, accept_pending,
+};
 use super::xmlrpc::{self, MethodCall, Value};
 use super::{http, subscriber};
-use std::io::BufReader;
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpListener;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Duration;
+use std::sync::atomic::Ordering;
+use std::time::{Duration, Instant};
 
-/// Most XML-RPC connections served at once; more are closed at accept.
-pub const MAX_XMLRPC_CONNECTIONS: usize = 32;
+/// Most XML-RPC connections held at once (all peers); a new one over the cap closes the
+/// oldest idle one first ([`super::server`]).
+pub const MAX_XMLRPC_CONNECTIONS: usize = 64;
+/// Most XML-RPC connections held at once from one peer address. Every local tool shares
+/// 127.0.0.1, so this is a flood bound, not a per-tool one: over it the peer's oldest idle
+/// connection is closed, so a new tool connection is always served.
+pub const MAX_XMLRPC_PER_PEER: usize = 32;
+/// A request (request line, headers and body) must arrive, and its response be taken,
+/// within this long of its first byte, however slowly the bytes trickle in.
+pub const REQUEST_DEADLINE: Duration = Duration::from_secs(2);
 /// An idle keep-alive connection is closed after this long.
 pub const IDLE_TIMEOUT: Duration = Duration::from_secs(10);
 
@@ -217,68 +227,135 @@ fn bus_stats(inner: &Inner) -> Value {
     ])
 }
 
-/// Accept loop of the XML-RPC server; returns when the node stops.
+/// The XML-RPC server: one thread, one [`ConnTable`], non-blocking sockets (see
+/// [`super::server`] for why). Returns when the node stops.
 pub(crate) fn serve(listener: TcpListener, inner: Arc<Inner>) {
-    let active = Arc::new(AtomicUsize::new(0));
+    let counters = &inner.server_stats.xmlrpc;
+    let mut table = ConnTable::new(LIMITS);
+    let mut log = ClosureLog::default();
+    let mut backoff = Backoff::default();
     while !inner.stopped() {
-        match listener.accept() {
-            Ok((stream, _)) => {
-                if active.load(Ordering::Relaxed) >= MAX_XMLRPC_CONNECTIONS {
-                    tracing::warn!("XML-RPC connection limit reached; closing a new connection");
-                    continue;
-                }
-                active.fetch_add(1, Ordering::Relaxed);
-                let inner = Arc::clone(&inner);
-                let active2 = Arc::clone(&active);
-                let spawned = std::thread::Builder::new()
-                    .name("ros1-xmlrpc".into())
-                    .spawn(move || {
-                        serve_connection(stream, &inner);
-                        active2.fetch_sub(1, Ordering::Relaxed);
-                    });
-                if spawned.is_err() {
-                    active.fetch_sub(1, Ordering::Relaxed);
-                }
+        let now = Instant::now();
+        let mut progressed =
+            accept_pending(&listener, &mut table, &mut log, "XML-RPC", now, |stream| {
+                let _ = stream.set_nodelay(true);
+                Ok(XmlConn {
+                    io: Conn::new(stream)?,
+                    close_after: false,
+                })
+            });
+        table.retain_mut(|e| match step(e, &inner, now) {
+            Step::Progress => {
+                progressed = true;
+                true
             }
-            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                std::thread::sleep(Duration::from_millis(20));
+            Step::Quiet => true,
+            Step::Close => {
+                progressed = true;
+                false
             }
-            Err(e) => {
-                tracing::warn!("XML-RPC accept: {e}");
-                std::thread::sleep(Duration::from_millis(100));
-            }
+        });
+        for (_, why) in table.expire(now) {
+            log.log("XML-RPC", why, now);
         }
+        counters.store(&table);
+        backoff.pause(progressed);
     }
+    counters.store(&table);
+    drop(table.drain());
 }
 
-fn serve_connection(stream: TcpStream, inner: &Inner) {
-    let _ = stream.set_nonblocking(false);
-    let _ = stream.set_read_timeout(Some(IDLE_TIMEOUT));
-    let _ = stream.set_write_timeout(Some(IDLE_TIMEOUT));
-    let _ = stream.set_nodelay(true);
-    let mut reader = BufReader::new(&stream);
-    loop {
-        let request = match http::read_message_limited(&mut reader, http::MAX_REQUEST_BODY) {
-            Ok(r) => r,
-            Err(http::HttpError::Closed) => return,
-            Err(e) => {
-                tracing::debug!("XML-RPC request rejected: {e}");
-                let _ = http::write_response(
-                    &mut &stream,
-                    &xmlrpc::encode_fault(-1, &e.to_string()),
-                    false,
-                );
-                return;
+/// The XML-RPC server's bounds (docs/ros1.md "Guarantees and limits").
+pub const LIMITS: Limits = Limits {
+    max_connections: MAX_XMLRPC_CONNECTIONS,
+    max_per_peer: MAX_XMLRPC_PER_PEER,
+    request_deadline: REQUEST_DEADLINE,
+    idle_timeout: IDLE_TIMEOUT,
+};
+
+struct XmlConn {
+    io: Conn,
+    close_after: bool,
+}
+
+enum Step {
+    Progress,
+    Quiet,
+    Close,
+}
+
+/// One pass over one connection: send what is pending, read what arrived, answer a request
+/// once it is complete.
+fn step(e: &mut Entry<XmlConn>, inner: &Inner, now: Instant) -> Step {
+    let mut progressed = false;
+    if e.conn.io.sending() {
+        match e.conn.io.flush_some() {
+            Ok(true) if e.conn.close_after => return Step::Close,
+            Ok(true) => {
+                e.finish(now);
+                progressed = true;
+            }
+            Ok(false) => return Step::Quiet,
+            Err(_) => return Step::Close,
+        }
+    }
+    let eof = match e.conn.io.read_some(http::MAX_HEAD + http::MAX_REQUEST_BODY) {
+        ReadOutcome::Data(n) => {
+            progressed |= n > 0;
+            false
+        }
+        ReadOutcome::WouldBlock => false,
+        ReadOutcome::Eof => true,
+        ReadOutcome::Failed => return Step::Close,
+    };
+    if !e.conn.io.input.is_empty() {
+        // Bytes of a request are here: its deadline runs from the first of them.
+        e.begin(now);
+        let answer = match http::parse_message(&e.conn.io.input, http::MAX_REQUEST_BODY) {
+            Ok(None) => None,
+            Ok(Some((request, used))) => {
+                e.conn.io.input.drain(..used);
+                let body = match xmlrpc::parse_call(&request.body) {
+                    Ok(call) => dispatch(inner, &call),
+                    Err(err) => {
+                        inner.server_stats.xmlrpc.count_malformed();
+                        crate::throttled!(WARN, "malformed XML-RPC call: {err}");
+                        xmlrpc::encode_fault(-1, &format!("malformed XML-RPC call: {err}"))
+                    }
+                };
+                Some((body, request.keep_alive))
+            }
+            Err(err) => {
+                inner.server_stats.xmlrpc.count_malformed();
+                crate::throttled!(WARN, "XML-RPC request rejected: {err}");
+                e.conn.io.input.clear();
+                Some((xmlrpc::encode_fault(-1, &err.to_string()), false))
             }
         };
-        let body = match xmlrpc::parse_call(&request.body) {
-            Ok(call) => dispatch(inner, &call),
-            Err(e) => xmlrpc::encode_fault(-1, &format!("malformed XML-RPC call: {e}")),
-        };
-        if http::write_response(&mut &stream, &body, request.keep_alive).is_err()
-            || !request.keep_alive
-        {
-            return;
+        if let Some((body, keep_alive)) = answer {
+            let mut out = Vec::with_capacity(body.len() + 160);
+            // Writing into a Vec cannot fail.
+            let _ = http::write_response(&mut out, &body, keep_alive);
+            e.conn.io.queue(&out);
+            e.conn.close_after = !keep_alive || eof;
+            return match e.conn.io.flush_some() {
+                Ok(true) if e.conn.close_after => Step::Close,
+                Ok(true) => {
+                    e.finish(now);
+                    Step::Progress
+                }
+                Ok(false) => Step::Progress,
+                Err(_) => Step::Close,
+            };
         }
+    }
+    if eof {
+        // The peer is done sending; a partial request can never complete.
+        return Step::Close;
+    }
+    if progressed {
+        Step::Progress
+    } else {
+        Step::Quiet
     }
 }

@@ -10,6 +10,7 @@
 
 use super::node::{Node, NodeError};
 use super::publisher::Publisher;
+use super::server::{ServerSnapshot, ServerStats};
 use super::tf::{FrameTransform, TfBroadcaster, advance_stamp};
 use crate::sentinel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
@@ -561,6 +562,43 @@ pub fn diagnostics(
     }
 }
 
+/// The `/diagnostics` status of the node's own servers: connections held, and every
+/// connection closed or refused by the XML-RPC and TCPROS servers by reason (a flood or a
+/// slowloris peer shows here, while the tools keep working). WARN once anything was refused.
+pub fn ros_servers_status(
+    hw: &str,
+    xmlrpc: &ServerSnapshot,
+    tcpros: &ServerSnapshot,
+) -> dm::DiagnosticStatus {
+    use dm::DiagnosticStatus as S;
+    let refused = xmlrpc.refusals() + tcpros.refusals();
+    let mut values = Vec::with_capacity(18);
+    for (server, c) in [("xmlrpc", xmlrpc), ("tcpros", tcpros)] {
+        values.extend([
+            kv(&format!("{server}_open"), c.open),
+            kv(&format!("{server}_accepted"), c.accepted),
+            kv(&format!("{server}_evicted_idle"), c.evicted_idle),
+            kv(&format!("{server}_evicted_busy"), c.evicted_busy),
+            kv(&format!("{server}_deadline"), c.deadline),
+            kv(&format!("{server}_idle_timeout"), c.idle_timeout),
+            kv(&format!("{server}_malformed"), c.malformed),
+            kv(&format!("{server}_refused"), c.refused),
+        ]);
+    }
+    values.push(kv("refusals_total", refused));
+    status(
+        if refused == 0 { S::OK } else { S::WARN },
+        "ros node servers",
+        if refused == 0 {
+            "ok"
+        } else {
+            "connections refused or cut"
+        },
+        hw,
+        values,
+    )
+}
+
 /// The URDF name of the link closest to the human (`""` while no human is known; the index
 /// as text when `cfg.link_names` does not cover it).
 pub fn closest_link_name(cfg: &TelemetryConfig, t: &Telemetry) -> String {
@@ -622,6 +660,7 @@ pub struct TelemetryPublisher {
     last_state: Option<Time>,
     seq: u32,
     command_seq: u32,
+    servers: std::sync::Arc<ServerStats>,
 }
 
 impl TelemetryPublisher {
@@ -649,6 +688,7 @@ impl TelemetryPublisher {
             last_state: None,
             seq: 0,
             command_seq: 0,
+            servers: node.server_stats(),
         })
     }
 
@@ -689,8 +729,13 @@ impl TelemetryPublisher {
             .publish(&prediction_markers(stamp, &self.cfg, t));
         self.plan.publish(&plan_markers(stamp, &self.cfg, t));
         if out.diagnostics {
-            self.diagnostics
-                .publish(&diagnostics(stamp, &self.cfg, t, ros_master_up));
+            let mut d = diagnostics(stamp, &self.cfg, t, ros_master_up);
+            d.status.push(ros_servers_status(
+                &self.cfg.hardware_id,
+                &self.servers.xmlrpc.snapshot(),
+                &self.servers.tcpros.snapshot(),
+            ));
+            self.diagnostics.publish(&d);
         }
     }
 
