@@ -359,3 +359,92 @@ fn step(e: &mut Entry<XmlConn>, inner: &Inner, now: Instant) -> Step {
         Step::Quiet
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::super::node::{Node, NodeOptions};
+    use super::super::rpc;
+    use super::*;
+    use std::io::{Read, Write};
+    use std::net::TcpStream;
+
+    fn node(name: &str) -> (Node, String) {
+        // No master needed: the node serves its slave API regardless.
+        let node = Node::start(NodeOptions::loopback("http://127.0.0.1:1/", name)).unwrap();
+        let addr = node
+            .uri()
+            .trim_start_matches("http://")
+            .trim_end_matches('/')
+            .to_string();
+        (node, addr)
+    }
+
+    #[test]
+    fn a_trickled_request_is_cut_at_the_deadline() {
+        let (node, addr) = node("trickle");
+        let s = TcpStream::connect(&addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(300))).unwrap();
+        let head = b"POST / HTTP/1.1\r\nContent-Length: 10\r\n";
+        let mut cut = false;
+        // One byte every 300 ms, 12 at most (3.6 s): cut at 2 s despite the steady trickle.
+        for &byte in head.iter().take(12) {
+            if (&s).write_all(&[byte]).is_err() {
+                cut = true;
+                break;
+            }
+            let mut buf = [0u8; 64];
+            match (&s).read(&mut buf) {
+                Ok(0) => {
+                    cut = true;
+                    break;
+                }
+                Ok(_) => panic!("no answer is due to half a request"),
+                Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => {
+                    cut = true;
+                    break;
+                }
+                Err(_) => {}
+            }
+        }
+        assert!(cut, "the trickling connection was never cut");
+        let stats = node.server_stats().xmlrpc.snapshot();
+        assert_eq!(stats.deadline, 1, "{stats:?}");
+        // The server still answers.
+        let uri = node.uri().to_string();
+        let pid = rpc::call_raw(&uri, "getPid", &[Value::str("/t")], Duration::from_secs(5));
+        assert!(pid.is_ok(), "{pid:?}");
+        node.shutdown();
+    }
+
+    #[test]
+    fn a_flood_of_idle_connections_displaces_itself_and_calls_go_through() {
+        let (node, addr) = node("flood");
+        let idle: Vec<TcpStream> = (0..200).map(|_| TcpStream::connect(&addr).unwrap()).collect();
+        let uri = node.uri().to_string();
+        // Keep-alive: two calls on one connection, then a malformed one gets a Fault.
+        let pid = rpc::call(&uri, "getPid", &[Value::str("/t")], Duration::from_secs(5));
+        assert_eq!(pid.unwrap(), Value::Int(std::process::id() as i32));
+        let name = rpc::call(&uri, "getName", &[Value::str("/t")], Duration::from_secs(5));
+        assert_eq!(name.unwrap(), Value::str("/flood"));
+        let stats = node.server_stats().xmlrpc.snapshot();
+        assert!(
+            stats.evicted_idle >= 200 - MAX_XMLRPC_PER_PEER as u64,
+            "every displaced connection is counted: {stats:?}"
+        );
+        assert!(stats.open <= MAX_XMLRPC_PER_PEER as u64, "{stats:?}");
+        drop(idle);
+        let mut s = TcpStream::connect(&addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+        s.write_all(b"POST / HTTP/1.1\r\nContent-Length: 3\r\n\r\n<x>")
+            .unwrap();
+        let mut reply = Vec::new();
+        let _ = s.read_to_end(&mut reply);
+        let reply = String::from_utf8_lossy(&reply);
+        assert!(
+            reply.starts_with("HTTP/1.1 200 OK") && reply.contains("<fault>"),
+            "{reply}"
+        );
+        assert_eq!(node.server_stats().xmlrpc.snapshot().malformed, 1);
+        node.shutdown();
+    }
+}

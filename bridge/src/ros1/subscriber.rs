@@ -281,7 +281,8 @@ impl<M: RosMessage> Subscriber<M> {
                 Ok(m) => return Some(m),
                 Err(e) => {
                     self.topic.decode_errors.fetch_add(1, Ordering::Relaxed);
-                    tracing::warn!(topic = %self.topic.name, "undecodable {}: {e}", M::TYPE);
+                    // Per message: a peer publishing garbage must not flood the log.
+                    crate::throttled!(WARN, topic = %self.topic.name, "undecodable {}: {e}", M::TYPE);
                 }
             }
         }

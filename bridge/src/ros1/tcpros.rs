@@ -272,6 +272,9 @@ fn route(
         let Some(entry) = inner.service(name) else {
             return refused(e, format!("no service [{name}] provided by {node}"));
         };
+        if let Err(text) = service::check_client_header(&header, &entry.name, entry.md5sum) {
+            return refused(e, text);
+        }
         if inner.service_connections.fetch_add(1, Ordering::Relaxed)
             >= service::MAX_SERVICE_CONNECTIONS
         {
@@ -488,11 +491,98 @@ mod tests {
         }
     }
 
+    /// Sends `bytes` (then, when `half_close`, ends its output) and reads all the server says.
+    fn exchange(addr: &str, bytes: &[u8], half_close: bool) -> Vec<u8> {
+        use std::io::{Read, Write};
+        let s = TcpStream::connect(addr).unwrap();
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        (&s).write_all(bytes).unwrap();
+        if half_close {
+            s.shutdown(Shutdown::Write).unwrap();
+        }
+        let mut out = Vec::new();
+        let _ = (&s).read_to_end(&mut out);
+        out
+    }
+
+    #[test]
+    fn every_malformed_header_gets_its_error_reply_on_the_wire() {
+        use super::super::node::{Node, NodeOptions};
+        // No master needed: the node serves its ports regardless.
+        let node = Node::start(NodeOptions::loopback("http://127.0.0.1:1/", "wire")).unwrap();
+        let addr = node.rosrpc_uri().trim_start_matches("rosrpc://").to_string();
+        assert_eq!(
+            exchange(&addr, &0x8000_0000u32.to_le_bytes(), false),
+            golden("malformed connection header: length 2147483648 exceeds 262144 bytes")
+        );
+        assert_eq!(
+            exchange(&addr, &[8, 0, 0, 0, 100, 0, 0, 0, b'a', b'=', b'b', b'c'], false),
+            golden(
+                "malformed connection header (field offsets after the 4-byte length): \
+                 field at byte 0 claims 100 bytes, only 4 left"
+            )
+        );
+        let mut partial = 40u32.to_le_bytes().to_vec();
+        field(&mut partial, b"topic=/x");
+        assert_eq!(
+            exchange(&addr, &partial, true),
+            golden("truncated connection header: 12 of 40 bytes before the end of input")
+        );
+        let no_md5 = Header::new([("callerid", "/probe"), ("topic", "/rosout")]).encode();
+        assert_eq!(
+            exchange(&addr, &no_md5, false),
+            golden(
+                "Header from subscriber did not have the required elements: md5sum, topic, callerid"
+            )
+        );
+        let unknown = Header::new([("callerid", "/p"), ("topic", "/nope"), ("md5sum", "*")]);
+        assert_eq!(
+            exchange(&addr, &unknown.encode(), false),
+            golden("no topic [/nope] published by /wire")
+        );
+        let stats = node.server_stats().tcpros.snapshot();
+        assert_eq!((stats.malformed, stats.refused), (3, 2), "{stats:?}");
+        node.shutdown();
+    }
+
+    #[test]
+    fn a_header_trickled_past_the_deadline_is_cut_with_its_reply() {
+        use super::super::node::{Node, NodeOptions};
+        use std::io::{Read, Write};
+        let node = Node::start(NodeOptions::loopback("http://127.0.0.1:1/", "slow")).unwrap();
+        let addr = node.rosrpc_uri().trim_start_matches("rosrpc://").to_string();
+        let s = TcpStream::connect(&addr).unwrap();
+        // One byte every 300 ms (12 at most: 3.6 s), stopping at the reply: each byte resets
+        // nothing, the deadline counts from the accept.
+        s.set_read_timeout(Some(Duration::from_millis(300))).unwrap();
+        let header = Header::new([("callerid", "/p"), ("topic", "/rosout"), ("md5sum", "*")]);
+        let mut out = Vec::new();
+        for byte in header.encode().into_iter().take(12) {
+            if (&s).write_all(&[byte]).is_err() {
+                break;
+            }
+            let mut buf = [0u8; 256];
+            match (&s).read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => {
+                    out.extend_from_slice(&buf[..n]);
+                    break;
+                }
+                Err(_) => {}
+            }
+        }
+        s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        let _ = (&s).read_to_end(&mut out);
+        assert_eq!(out, golden("connection header not complete within 2 s"));
+        assert_eq!(node.server_stats().tcpros.snapshot().deadline, 1);
+        node.shutdown();
+    }
+
     #[test]
     fn a_header_missing_fields_gets_the_roscpp_text() {
         // Complete but without md5sum: the handshake parses it, the topic check refuses it.
         let h = Header::new([("callerid", "/probe"), ("topic", "/chatter")]);
-        let (Handshake::Complete { header, .. }) = parse_handshake(&h.encode()) else {
+        let Handshake::Complete { header, .. } = parse_handshake(&h.encode()) else {
             panic!("complete");
         };
         let text = publisher::check_subscriber_header(&header, "/chatter", "std_msgs/String", "*")

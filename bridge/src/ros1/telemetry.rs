@@ -906,4 +906,40 @@ mod tests {
         assert_eq!(human_markers(Time::default(), &cfg, &t).markers.len(), 1);
         assert_eq!(plan_markers(Time::default(), &cfg, &t).markers.len(), 1);
     }
+
+    #[test]
+    fn the_servers_status_counts_every_refusal_and_warns_once_any() {
+        use dm::DiagnosticStatus as S;
+        let quiet = ServerSnapshot {
+            open: 2,
+            accepted: 7,
+            ..ServerSnapshot::default()
+        };
+        let ok = ros_servers_status("hw", &quiet, &quiet);
+        assert_eq!(ok.level, S::OK);
+        assert_eq!(ok.name, "serocs: ros node servers");
+        let flooded = ServerSnapshot {
+            evicted_idle: 468,
+            deadline: 3,
+            ..quiet
+        };
+        let tcpros = ServerSnapshot {
+            malformed: 2,
+            ..quiet
+        };
+        let warn = ros_servers_status("hw", &flooded, &tcpros);
+        assert_eq!(warn.level, S::WARN);
+        let get = |k: &str| {
+            warn.values
+                .iter()
+                .find(|v| v.key == k)
+                .map(|v| v.value.clone())
+                .unwrap_or_else(|| panic!("no {k}"))
+        };
+        assert_eq!(get("xmlrpc_evicted_idle"), "468");
+        assert_eq!(get("xmlrpc_deadline"), "3");
+        assert_eq!(get("xmlrpc_open"), "2");
+        assert_eq!(get("tcpros_malformed"), "2");
+        assert_eq!(get("refusals_total"), "473");
+    }
 }
