@@ -25,9 +25,11 @@ static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 /// outages this test exists for (70 s, 10 s and 5 s before the fix).
 const FIRST_MESSAGE_BOUND: Duration = Duration::from_secs(4);
 
-/// Threads the node may add while attacked: the new subscriber's link and the rospy
-/// subscriber's writer, with room for a transient one. Before the fix: one per connection.
-const THREAD_SLACK: usize = 6;
+/// Threads the test process may gain while attacked: the probe node's own (its two server
+/// loops, registrar and subscriber link), the two writer threads our node gives the probe and
+/// the rospy subscriber, and room for a transient one. Before the fix: one per attacking
+/// connection (32, 32 and 256).
+const THREAD_SLACK: usize = 10;
 
 fn threads() -> usize {
     std::fs::read_dir("/proc/self/task").map_or(0, |d| d.count())

@@ -383,7 +383,8 @@ mod tests {
     fn a_trickled_request_is_cut_at_the_deadline() {
         let (node, addr) = node("trickle");
         let s = TcpStream::connect(&addr).unwrap();
-        s.set_read_timeout(Some(Duration::from_millis(300))).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(300)))
+            .unwrap();
         let head = b"POST / HTTP/1.1\r\nContent-Length: 10\r\n";
         let mut cut = false;
         // One byte every 300 ms, 12 at most (3.6 s): cut at 2 s despite the steady trickle.
@@ -419,7 +420,9 @@ mod tests {
     #[test]
     fn a_flood_of_idle_connections_displaces_itself_and_calls_go_through() {
         let (node, addr) = node("flood");
-        let idle: Vec<TcpStream> = (0..200).map(|_| TcpStream::connect(&addr).unwrap()).collect();
+        let idle: Vec<TcpStream> = (0..200)
+            .map(|_| TcpStream::connect(&addr).unwrap())
+            .collect();
         let uri = node.uri().to_string();
         // Keep-alive: two calls on one connection, then a malformed one gets a Fault.
         let pid = rpc::call(&uri, "getPid", &[Value::str("/t")], Duration::from_secs(5));

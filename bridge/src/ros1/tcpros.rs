@@ -510,13 +510,20 @@ mod tests {
         use super::super::node::{Node, NodeOptions};
         // No master needed: the node serves its ports regardless.
         let node = Node::start(NodeOptions::loopback("http://127.0.0.1:1/", "wire")).unwrap();
-        let addr = node.rosrpc_uri().trim_start_matches("rosrpc://").to_string();
+        let addr = node
+            .rosrpc_uri()
+            .trim_start_matches("rosrpc://")
+            .to_string();
         assert_eq!(
             exchange(&addr, &0x8000_0000u32.to_le_bytes(), false),
             golden("malformed connection header: length 2147483648 exceeds 262144 bytes")
         );
         assert_eq!(
-            exchange(&addr, &[8, 0, 0, 0, 100, 0, 0, 0, b'a', b'=', b'b', b'c'], false),
+            exchange(
+                &addr,
+                &[8, 0, 0, 0, 100, 0, 0, 0, b'a', b'=', b'b', b'c'],
+                false
+            ),
             golden(
                 "malformed connection header (field offsets after the 4-byte length): \
                  field at byte 0 claims 100 bytes, only 4 left"
@@ -550,11 +557,15 @@ mod tests {
         use super::super::node::{Node, NodeOptions};
         use std::io::{Read, Write};
         let node = Node::start(NodeOptions::loopback("http://127.0.0.1:1/", "slow")).unwrap();
-        let addr = node.rosrpc_uri().trim_start_matches("rosrpc://").to_string();
+        let addr = node
+            .rosrpc_uri()
+            .trim_start_matches("rosrpc://")
+            .to_string();
         let s = TcpStream::connect(&addr).unwrap();
         // One byte every 300 ms (12 at most: 3.6 s), stopping at the reply: each byte resets
         // nothing, the deadline counts from the accept.
-        s.set_read_timeout(Some(Duration::from_millis(300))).unwrap();
+        s.set_read_timeout(Some(Duration::from_millis(300)))
+            .unwrap();
         let header = Header::new([("callerid", "/p"), ("topic", "/rosout"), ("md5sum", "*")]);
         let mut out = Vec::new();
         for byte in header.encode().into_iter().take(12) {
