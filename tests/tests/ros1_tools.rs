@@ -50,7 +50,9 @@ fn rostopic_list_echo_info_and_rosnode_info_ping() {
     let out = master.run(
         "/usr/bin/rostopic",
         &["hz", "-w", "5", "/hrc/chatter"],
-        Duration::from_secs(4),
+        // `rostopic hz` never ends by itself: it is stopped after this long. Its python start
+        // (rospy imports, master registration) alone took over 4 s at load 15.
+        Duration::from_secs(10),
     );
     assert!(out.contains("average rate"), "{out}");
 
