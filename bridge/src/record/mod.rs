@@ -11,12 +11,16 @@
 //!   [`DropOldest`](crate::queue::DropOldest) queue: producers (the control loop, the ROS
 //!   publishers) never wait on the disk, and what the disk cannot absorb is dropped and counted.
 //!   It finishes chunks every `flush_interval`, so a hard kill loses at most that much.
+//! * [`scan`] is the bounded linear reader under replay: every length is checked against the
+//!   file and a 64 MiB limit before it is used (mcap 0.26's own readers are not safe on hostile
+//!   files, see docs/recording.md).
 //! * [`replay`] reads a recording back, pacing messages by their log times on an injectable
 //!   clock, and hands each to a sink.
 //!
 //! See docs/recording.md for the file layout, the limits and the crash-safety guarantees.
 
 pub mod replay;
+pub mod scan;
 pub mod topic;
 pub mod worker;
 pub mod writer;
@@ -25,6 +29,7 @@ pub use replay::{
     Pacer, ReplayClock, ReplayError, ReplayMessage, ReplayOptions, ReplayReport, SimClock,
     SystemClock, Wake, replay, replay_from,
 };
+pub use scan::{CheckReport, McapScan, ScanEnd, ScanError, ScanOptions, ScanStats, SkipKind};
 pub use topic::{RecordItem, TopicInfo};
-pub use worker::{RecordReport, Recorder};
+pub use worker::{FailureFlag, RecordReport, Recorder};
 pub use writer::{McapRecorder, RecordError, RecorderOptions, WriterStats};

@@ -7,21 +7,20 @@
 //! interrupted by a [`Shutdown`].
 //!
 //! A file cut short by a crash replays up to its last complete chunk; the report says where and
-//! why it ended ([`ReplayReport::truncated`]).
+//! why it ended ([`ReplayReport::truncated`]). The file is read by [`super::scan`], which checks
+//! every length against the file size and [`MAX_RECORD_BYTES`] before it allocates, so a
+//! hostile file is refused or skipped, never a crash.
 
 use std::fs::File;
-use std::io::{BufReader, Read, Seek, SeekFrom};
+use std::io::{BufReader, Read, Seek};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use mcap::sans_io::LinearReaderOptions;
-
+use super::scan::{McapScan, ScanEnd, ScanError, ScanOptions, ScanStats};
 use super::writer::MD5SUM_KEY;
 use crate::shutdown::Shutdown;
 
-/// Default largest record the replay reader accepts, bytes (a hostile or corrupt length cannot
-/// make it allocate more). Chunks of serocs recordings are ~256 KiB.
-pub const MAX_RECORD_BYTES: usize = 64 * 1024 * 1024;
+pub use super::scan::MAX_RECORD_BYTES;
 
 /// One message handed to the replay sink. Borrowed: copy what you keep.
 #[derive(Debug, Clone, Copy)]
@@ -199,6 +198,8 @@ pub struct ReplayReport {
     /// Set when the file ended early or was damaged: what the reader reported after the last
     /// good message (a crash-cut recording ends this way after its last complete chunk).
     pub truncated: Option<String>,
+    /// What the reader saw: records by kind, records skipped and why.
+    pub records: ScanStats,
 }
 
 /// Why a replay failed.
@@ -212,13 +213,13 @@ pub enum ReplayError<E: std::error::Error + 'static> {
         /// The cause.
         source: std::io::Error,
     },
-    /// The file does not start with the MCAP magic.
+    /// The file does not start with the MCAP magic (or cannot be read at all).
     #[error("{path} is not a readable MCAP file: {source}")]
     NotMcap {
         /// The path.
         path: PathBuf,
         /// The reader's complaint.
-        source: mcap::McapError,
+        source: ScanError,
     },
     /// A bad speed factor.
     #[error("replay speed must be > 0, got {0}")]
@@ -277,33 +278,23 @@ where
     if options.speed.is_nan() || options.speed <= 0.0 {
         return Err(ReplayError::BadSpeed(options.speed));
     }
-    let (starts, finished) = magic_at_ends(&mut source).map_err(|source| ReplayError::Open {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    if !starts {
-        return Err(ReplayError::NotMcap {
+    let scan_options = ScanOptions {
+        max_record_bytes: options.max_record_bytes,
+    };
+    let mut reader = McapScan::new(&mut source, scan_options).map_err(|source| match source {
+        ScanError::Io(source) => ReplayError::Open {
             path: path.to_path_buf(),
-            source: mcap::McapError::BadMagic,
-        });
-    }
-    let reader_options = LinearReaderOptions::default()
-        .with_skip_end_magic(true)
-        .with_prevalidate_chunk_crcs(true)
-        .with_record_length_limit(options.max_record_bytes);
-    let reader = mcap::io::MessageReader::new_with_options(source, reader_options);
+            source,
+        },
+        source => ReplayError::NotMcap {
+            path: path.to_path_buf(),
+            source,
+        },
+    })?;
     let mut pacer = Pacer::new(options.speed);
     let mut report = ReplayReport::default();
-    for next in reader {
-        let message = match next {
-            Ok(m) => m,
-            Err(source) => {
-                // The header magic was there: whatever fails later is a cut or damaged tail.
-                report.truncated = Some(source.to_string());
-                break;
-            }
-        };
-        let channel = &message.channel;
+    while let Some(message) = reader.next_message() {
+        let channel = message.channel;
         if !options.topics.is_empty() && !options.topics.iter().any(|t| *t == channel.topic) {
             report.skipped += 1;
             continue;
@@ -325,7 +316,7 @@ where
             callerid: meta("callerid"),
             latching: meta("latching") == Some("true"),
             metadata: &channel.metadata,
-            data: &message.data,
+            data: message.data,
             log_time_ns: message.log_time,
             publish_time_ns: message.publish_time,
             sequence: message.sequence,
@@ -340,28 +331,13 @@ where
             Some((a, b)) => (a.min(message.log_time), b.max(message.log_time)),
         });
     }
-    if !finished && report.truncated.is_none() && !report.stopped {
-        // Cut exactly at a record boundary: nothing fails to parse, but no footer either.
-        report.truncated = Some("no MCAP footer: the recording was not finished".into());
+    if !report.stopped
+        && let Some(ScanEnd::Truncated { reason, .. }) = reader.end()
+    {
+        report.truncated = Some(reason.clone());
     }
+    report.records = reader.stats().clone();
     Ok(report)
-}
-
-/// Whether the source starts with the MCAP magic (it is MCAP) and ends with it (a finished
-/// recording); rewinds to the start.
-fn magic_at_ends<R: Read + Seek>(file: &mut R) -> std::io::Result<(bool, bool)> {
-    let len = file.seek(SeekFrom::End(0))?;
-    let n = mcap::MAGIC.len() as u64;
-    let mut magic = [0u8; 8];
-    let read_at = |file: &mut R, pos: SeekFrom, buf: &mut [u8; 8]| -> std::io::Result<bool> {
-        file.seek(pos)?;
-        file.read_exact(buf)?;
-        Ok(buf[..] == *mcap::MAGIC)
-    };
-    let starts = len >= n && read_at(file, SeekFrom::Start(0), &mut magic)?;
-    let ends = len >= 2 * n && read_at(file, SeekFrom::End(-(n as i64)), &mut magic)?;
-    file.seek(SeekFrom::Start(0))?;
-    Ok((starts, ends))
 }
 
 #[cfg(test)]
