@@ -49,6 +49,11 @@ pub(crate) struct Args {
     /// Do not start a ROS node (only the LCM channels are replayed).
     #[arg(long)]
     no_ros: bool,
+    /// Only read the file and summarise it (complete or truncated at t, records and topics,
+    /// records skipped and why); publish nothing. Exits non-zero when the file cannot be read
+    /// at all.
+    #[arg(long)]
+    check: bool,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
     #[arg(value_name = "ROS_ARG", value_parser = super::arg::ros_arg)]
     ros_args: Vec<String>,
@@ -141,7 +146,25 @@ fn route(node: Option<&Node>, lcm_on: bool, m: &ReplayMessage<'_>) -> Result<Rou
     })
 }
 
+/// `--check`: the summary of [`serocs_bridge::record::scan::check`], no node, no socket.
+fn check(file: &std::path::Path) -> anyhow::Result<()> {
+    let f = std::fs::File::open(file).with_context(|| format!("opening {}", file.display()))?;
+    let report = serocs_bridge::record::scan::check(
+        std::io::BufReader::with_capacity(256 * 1024, f),
+        serocs_bridge::record::ScanOptions::default(),
+    )
+    .with_context(|| format!("{}", file.display()))?;
+    print!("{}: {report}", file.display());
+    if !report.readable() {
+        anyhow::bail!("{}: no readable MCAP Header record", file.display());
+    }
+    Ok(())
+}
+
 pub(crate) fn run(args: Args) -> anyhow::Result<()> {
+    if args.check {
+        return check(&args.file);
+    }
     let shutdown = Shutdown::new();
     let _signals = shutdown.install_signal_handlers()?;
     let node = if args.no_ros {
