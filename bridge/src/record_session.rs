@@ -23,7 +23,7 @@ use crate::lcm::PublisherStatsHandle;
 use crate::lcm::mcap::TelemetryTopics;
 use crate::lcm::telemetry::TelemetryMessages;
 use crate::queue::{DropOldest, QueueStats};
-use crate::record::{RecordError, RecordItem, RecordReport, Recorder, TopicInfo};
+use crate::record::{FailureFlag, RecordError, RecordItem, RecordReport, Recorder, TopicInfo};
 use crate::ros1::bridge_thread::TelemetryFrame;
 use crate::ros1::robot_frames;
 use crate::ros1::telemetry::{self as map, TelemetryConfig};
@@ -38,6 +38,7 @@ const NODE: &str = "/serocs";
 /// A running session recorder.
 pub struct SessionRecorder {
     frames: DropOldest<TelemetryFrame>,
+    failed: FailureFlag,
     thread: Option<JoinHandle<Result<RecordReport, RecordError>>>,
 }
 
@@ -118,6 +119,8 @@ impl SessionRecorder {
         lcm: Option<PublisherStatsHandle<Telemetry>>,
     ) -> Result<Self, RecordError> {
         let recorder = Recorder::start(&cfg.record.path, &cfg.record.recorder_options())?;
+        let failed = recorder.failure_flag();
+        let stop_mapping = failed.clone();
         let tcfg = TelemetryConfig {
             joint_names: model.joint_names().to_vec(),
             link_names: model.link_names().to_vec(),
@@ -184,6 +187,10 @@ impl SessionRecorder {
                         }
                         continue;
                     };
+                    if stop_mapping.failed() {
+                        // The recording stopped on a write error: nothing to map for.
+                        continue;
+                    }
                     // Log times strictly increase; stamps are the node's (the tick's time,
                     // the state's receive time for the robot).
                     let ns = now_ns().max(last + 1);
@@ -239,6 +246,7 @@ impl SessionRecorder {
             .map_err(RecordError::Io)?;
         Ok(Self {
             frames,
+            failed,
             thread: Some(thread),
         })
     }
@@ -246,6 +254,12 @@ impl SessionRecorder {
     /// Offers one tick's frame; never blocks (the oldest waiting frame is dropped when full).
     pub fn offer(&self, frame: TelemetryFrame) {
         self.frames.push(frame);
+    }
+
+    /// Whether a write error stopped the recording (fault `record_failed`); one atomic load,
+    /// for the control loop's every tick.
+    pub fn failed(&self) -> bool {
+        self.failed.failed()
     }
 
     /// Counters of the frame queue (drops are ticks the mapping thread could not keep up with).

@@ -321,8 +321,12 @@ pub mod fault {
     pub const FAULT_LATCHED: u32 = 1 << 12;
     /// An operator asked the robot to stop (`~stop`); it holds until `~resume`.
     pub const OPERATOR_STOP: u32 = 1 << 13;
+    /// The MCAP recording stopped on a write error (disk full, I/O error, file too large); the
+    /// file ends at its last complete chunk. Control continues: recording is not
+    /// safety-relevant, so this never holds the arm.
+    pub const RECORD_FAILED: u32 = 1 << 14;
     /// Number of fault kinds.
-    pub const COUNT: usize = 14;
+    pub const COUNT: usize = 15;
     /// Names of the bits, in bit order.
     pub const NAMES: [&str; COUNT] = [
         "link_lost",
@@ -339,6 +343,7 @@ pub mod fault {
         "protective_stop",
         "fault_latched",
         "operator_stop",
+        "record_failed",
     ];
 }
 

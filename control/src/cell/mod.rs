@@ -431,7 +431,8 @@ impl Cell {
         };
         self.last_t = Some(t);
         self.started_at.get_or_insert(t);
-        let mut faults = input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN)
+        let mut faults = input.external_faults
+            & (fault::ROS_DOWN | fault::LCM_DOWN | fault::RECORD_FAILED)
             | input.holds & HOLDING_FAULTS;
         // A late tick (jitter beyond a period), or deadlines the driver's scheduler skipped
         // since the last tick (a scheduler that skips reports small jitter after a stall).

@@ -568,8 +568,9 @@ impl Session {
         tel.tick += 1;
         tel.link = link_telemetry;
         tel.timing = input.timing;
-        let mut faults =
-            fault::STARTING | (input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN)) | holds;
+        let mut faults = fault::STARTING
+            | (input.external_faults & (fault::ROS_DOWN | fault::LCM_DOWN | fault::RECORD_FAILED))
+            | holds;
         if link.estop {
             faults |= fault::ESTOP;
         }

@@ -325,6 +325,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         if cfg.lcm.enabled && lcm.as_ref().is_none_or(|l| l.is_down()) {
             external |= fault::LCM_DOWN;
         }
+        if recorder.as_ref().is_some_and(|r| r.failed()) {
+            external |= fault::RECORD_FAILED;
+        }
         // At most one operator command per tick; its answer goes back below.
         let operator = desk.take();
         let out = session.tick(&SessionInput {
@@ -433,12 +436,16 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(rec) = recorder {
         let report = rec.finish()?;
-        println!(
-            "  recorded {} ({} messages, {} dropped by the queue)",
-            report.path.display(),
-            report.writer.messages,
-            report.queue.dropped
-        );
+        match &report.failed {
+            // Not an error of the run (docs/faults.md): the fault is in the summary above.
+            Some(e) => println!("  recording FAILED: {} ({e})", report.path.display()),
+            None => println!(
+                "  recorded {} ({} messages, {} dropped by the queue)",
+                report.path.display(),
+                report.writer.messages,
+                report.queue.dropped
+            ),
+        }
     }
     client.shutdown();
     if let Some(s) = sim {
