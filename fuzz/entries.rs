@@ -8,11 +8,11 @@
 #![allow(dead_code)]
 
 /// Target `config_parse`.
-pub mod config_parse {
+pub(crate) mod config_parse {
     use serocs_bridge::config::RunConfig;
 
     /// One input (see the target's description in fuzz_targets/config_parse.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         let Ok(text) = std::str::from_utf8(data) else {
             return;
         };
@@ -28,12 +28,12 @@ pub mod config_parse {
 }
 
 /// Target `fanuc_decode`.
-pub mod fanuc_decode {
+pub(crate) mod fanuc_decode {
     use serocs_bridge::fanuc::codec::{ByteOrder, decode, encode_to_vec};
     use serocs_bridge::fanuc::stream::StreamDecoder;
 
     /// One input (see the target's description in fuzz_targets/fanuc_decode.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         for order in [ByteOrder::BigEndian, ByteOrder::LittleEndian] {
             if let Ok((msg, n)) = decode(data, order) {
                 assert!(n <= data.len());
@@ -62,11 +62,11 @@ pub mod fanuc_decode {
 }
 
 /// Target `lcm_eventlog`.
-pub mod lcm_eventlog {
+pub(crate) mod lcm_eventlog {
     use serocs_bridge::lcm::EventLogReader;
 
     /// One input (see the target's description in fuzz_targets/lcm_eventlog.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         let mut r = EventLogReader::with_max_data(data, 1 << 20);
         let mut n = 0usize;
         for e in r.by_ref() {
@@ -79,7 +79,7 @@ pub mod lcm_eventlog {
 }
 
 /// Target `lcm_message`.
-pub mod lcm_message {
+pub(crate) mod lcm_message {
     use serocs_bridge::lcm::types::LcmType;
     use serocs_bridge::lcm::types::serocs::*;
 
@@ -95,7 +95,7 @@ pub mod lcm_message {
     }
 
     /// One input (see the target's description in fuzz_targets/lcm_message.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         check::<Vec3>(data);
         check::<HumanObservation>(data);
         check::<HumanState>(data);
@@ -112,7 +112,7 @@ pub mod lcm_message {
 }
 
 /// Target `lcm_packet`.
-pub mod lcm_packet {
+pub(crate) mod lcm_packet {
     use std::net::SocketAddr;
     use std::time::{Duration, Instant};
 
@@ -120,7 +120,7 @@ pub mod lcm_packet {
     use serocs_bridge::lcm::reassembly::{Reassembler, ReassemblyLimits};
 
     /// One input (see the target's description in fuzz_targets/lcm_packet.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         let limits = ReassemblyLimits {
             max_total_bytes: 1 << 20,
             max_message_size: 1 << 20,
@@ -146,7 +146,7 @@ pub mod lcm_packet {
 }
 
 /// Target `lcm_ros1`.
-pub mod lcm_ros1 {
+pub(crate) mod lcm_ros1 {
     use serocs_bridge::lcm::types::Ros1Message;
     use serocs_bridge::lcm::types::serocs::*;
 
@@ -159,7 +159,7 @@ pub mod lcm_ros1 {
     }
 
     /// One input (see the target's description in fuzz_targets/lcm_ros1.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         check::<Vec3>(data);
         check::<HumanObservation>(data);
         check::<HumanState>(data);
@@ -176,14 +176,14 @@ pub mod lcm_ros1 {
 }
 
 /// Target `record_replay`.
-pub mod record_replay {
+pub(crate) mod record_replay {
     use std::io::Cursor;
     use std::path::Path;
 
     use serocs_bridge::record::{ReplayOptions, SimClock, replay_from};
 
     /// One input (see the target's description in fuzz_targets/record_replay.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         let options = ReplayOptions {
             speed: f64::INFINITY,
             ..ReplayOptions::default()
@@ -202,12 +202,12 @@ pub mod record_replay {
 }
 
 /// Target `ros1_header`.
-pub mod ros1_header {
+pub(crate) mod ros1_header {
     use serocs_bridge::ros1::header::Header;
     use serocs_bridge::ros1::msgs::{RosMessage, sensor_msgs, tf2_msgs, visualization_msgs};
 
     /// One input (see the target's description in fuzz_targets/ros1_header.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         if let Ok((header, used)) = Header::decode(data) {
             let again = header.encode();
             assert_eq!(Header::decode(&again).map(|(h, _)| h), Ok(header));
@@ -220,7 +220,7 @@ pub mod ros1_header {
 }
 
 /// Target `ros1_tf_buffer`.
-pub mod ros1_tf_buffer {
+pub(crate) mod ros1_tf_buffer {
     use serocs_bridge::ros1::msgs::{
         RosMessage, Time, geometry_msgs, std_msgs, tf2_msgs::TFMessage,
     };
@@ -240,7 +240,7 @@ pub mod ros1_tf_buffer {
     }
 
     /// One input (see the target's description in fuzz_targets/ros1_tf_buffer.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         let limits = TfLimits {
             max_frames: 8,
             history: 4,
@@ -297,11 +297,11 @@ pub mod ros1_tf_buffer {
 }
 
 /// Target `ros1_xmlrpc`.
-pub mod ros1_xmlrpc {
+pub(crate) mod ros1_xmlrpc {
     use serocs_bridge::ros1::{http, xmlrpc};
 
     /// One input (see the target's description in fuzz_targets/ros1_xmlrpc.rs).
-    pub fn run(data: &[u8]) {
+    pub(crate) fn run(data: &[u8]) {
         if let Ok(call) = xmlrpc::parse_call(data) {
             let doc = xmlrpc::encode_call(&call.method, &call.params);
             assert!(xmlrpc::parse_call(doc.as_bytes()).is_ok());

@@ -82,3 +82,29 @@ fn every_seed_and_crash_input_runs_clean() {
     assert!(failures.is_empty(), "inputs that panicked: {failures:?}");
     assert!(total >= 2 * TARGETS.len());
 }
+
+/// The MCAP seeds are what they claim to be (three std_msgs/String messages on `/chatter`, in
+/// an uncompressed chunk, an lz4 chunk, outside chunks, or cut after the chunk), as serocs'
+/// own replay reader sees them: the fuzzer starts from valid recordings.
+#[test]
+fn the_mcap_seeds_are_valid_recordings() {
+    use serocs_bridge::record::scan::{ScanEnd, ScanOptions, check};
+    let dir = workspace_root().join("fuzz/corpus/record_replay");
+    for (name, complete) in [
+        ("chunked_ros1", true),
+        ("unchunked_ros1", true),
+        ("lz4_chunk", true),
+        ("cut_after_chunk", false),
+    ] {
+        let bytes = std::fs::read(dir.join(name)).unwrap();
+        let r = check(std::io::Cursor::new(bytes), ScanOptions::default()).unwrap();
+        assert_eq!(r.stats.messages, 3, "{name}: {r}");
+        assert_eq!(r.stats.skipped_total(), 0, "{name}: {r}");
+        assert_eq!(r.end == ScanEnd::Complete, complete, "{name}: {r}");
+        assert_eq!(
+            r.topics,
+            vec![("/chatter".to_string(), "std_msgs/String".to_string(), 3)],
+            "{name}"
+        );
+    }
+}

@@ -1015,10 +1015,10 @@ pub struct CheckReport {
 }
 
 impl CheckReport {
-    /// Whether the file could be read at all: a Header record was read (a file with only the
-    /// magic, or garbage after it, is not a recording).
+    /// Whether the file could be read at all: a valid Header record was read (a file with
+    /// only the magic, or garbage after it, is not a recording).
     pub fn readable(&self) -> bool {
-        self.stats.records[usize::from(op::HEADER)] > 0
+        self.stats.profile.is_some()
     }
 }
 
