@@ -402,7 +402,7 @@ pub struct RecordConfig {
     pub enabled: bool,
     /// Output file (overwritten). Default `serocs.mcap`.
     pub path: PathBuf,
-    /// Target chunk size, KiB, in [1, 65536] ([`CHUNK_SIZE_KIB`]). Default 256.
+    /// Target chunk size, KiB, in [1, 65536] ([`CHUNK_SIZE_KIB`]). Default 4096.
     pub chunk_size_kib: u64,
     /// Close a chunk at least this often, s, in [0.001, 3600] ([`FLUSH_INTERVAL_S`]; bounds
     /// the loss on a crash). Default 1.

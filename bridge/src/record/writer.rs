@@ -28,8 +28,11 @@ pub const MD5SUM_KEY: &str = "md5sum";
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecorderOptions {
     /// Target uncompressed chunk size, bytes: a chunk is closed once it exceeds this (so the
-    /// largest chunk is this plus one message). Bounds the reader's memory and what a crash can
-    /// lose. Default 256 KiB (≈ 1 s of the full 125 Hz telemetry and robot topics).
+    /// largest chunk is this plus one message). Bounds the reader's memory. Default 4 MiB, more
+    /// than one [`flush_interval`](Self::flush_interval) of the full stream at 250 Hz
+    /// (≈ 2.4 MB/s uncompressed), so chunks are closed by the interval, about one a second: the
+    /// writer keeps every chunk's index (≈ 0.7 kB) in memory until the summary, and 256 KiB
+    /// chunks closed ten a second made that ≈ 25 MB an hour (docs/performance.md, "Soak").
     pub chunk_size: u64,
     /// The worker closes the current chunk at least this often, so after a hard kill the file
     /// is readable up to at most this long before the kill. Default 1 s.
@@ -48,7 +51,7 @@ pub struct RecorderOptions {
 impl Default for RecorderOptions {
     fn default() -> Self {
         Self {
-            chunk_size: 256 * 1024,
+            chunk_size: 4 * 1024 * 1024,
             flush_interval: Duration::from_secs(1),
             max_topics: 256,
             queue_capacity: 8192,
