@@ -430,4 +430,30 @@ mod tests {
             assert!(c.uncompressed_size <= 4096 + 200, "{}", c.uncompressed_size);
         }
     }
+
+    /// The writer keeps every chunk's index in memory until the summary, so the chunk rate is
+    /// the recording's memory growth: with the default options a 250 Hz `serocs run` stream
+    /// (measured: 3 800 messages, 2.44 MB uncompressed per second, docs/performance.md "Soak")
+    /// must close chunks only at the worker's once-a-second flush, not on size.
+    #[test]
+    fn default_chunks_close_once_per_flush_at_250_hz() {
+        const SECONDS: usize = 3;
+        const MESSAGES_PER_S: usize = 3800;
+        const BYTES_PER_S: usize = 2_440_000;
+        let options = RecorderOptions::default();
+        let a = string_topic("/a");
+        let payload = "p".repeat(BYTES_PER_S / MESSAGES_PER_S);
+        let mut r = McapRecorder::new(Cursor::new(Vec::new()), &options).unwrap();
+        for s in 0..SECONDS {
+            for i in 0..MESSAGES_PER_S {
+                let t = (s * MESSAGES_PER_S + i) as u64;
+                r.write(&item(&a, t, &payload)).unwrap();
+            }
+            r.flush().unwrap();
+        }
+        let (cursor, _) = r.finish_into_inner().unwrap();
+        let bytes = cursor.into_inner();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.chunk_indexes.len(), SECONDS);
+    }
 }
