@@ -28,8 +28,11 @@ pub const MD5SUM_KEY: &str = "md5sum";
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecorderOptions {
     /// Target uncompressed chunk size, bytes: a chunk is closed once it exceeds this (so the
-    /// largest chunk is this plus one message). Bounds the reader's memory and what a crash can
-    /// lose. Default 256 KiB (≈ 1 s of the full 125 Hz telemetry and robot topics).
+    /// largest chunk is this plus one message). Bounds the reader's memory. Default 4 MiB, more
+    /// than one [`flush_interval`](Self::flush_interval) of the full stream at 250 Hz
+    /// (≈ 2.4 MB/s uncompressed), so chunks are closed by the interval, about one a second: the
+    /// writer keeps every chunk's index (≈ 0.7 kB) in memory until the summary, and 256 KiB
+    /// chunks closed ten a second made that ≈ 25 MB an hour (docs/performance.md, "Soak").
     pub chunk_size: u64,
     /// The worker closes the current chunk at least this often, so after a hard kill the file
     /// is readable up to at most this long before the kill. Default 1 s.
@@ -48,7 +51,7 @@ pub struct RecorderOptions {
 impl Default for RecorderOptions {
     fn default() -> Self {
         Self {
-            chunk_size: 256 * 1024,
+            chunk_size: 4 * 1024 * 1024,
             flush_interval: Duration::from_secs(1),
             max_topics: 256,
             queue_capacity: 8192,
@@ -426,5 +429,31 @@ mod tests {
             // beyond it.
             assert!(c.uncompressed_size <= 4096 + 200, "{}", c.uncompressed_size);
         }
+    }
+
+    /// The writer keeps every chunk's index in memory until the summary, so the chunk rate is
+    /// the recording's memory growth: with the default options a 250 Hz `serocs run` stream
+    /// (measured: 3 800 messages, 2.44 MB uncompressed per second, docs/performance.md "Soak")
+    /// must close chunks only at the worker's once-a-second flush, not on size.
+    #[test]
+    fn default_chunks_close_once_per_flush_at_250_hz() {
+        const SECONDS: usize = 3;
+        const MESSAGES_PER_S: usize = 3800;
+        const BYTES_PER_S: usize = 2_440_000;
+        let options = RecorderOptions::default();
+        let a = string_topic("/a");
+        let payload = "p".repeat(BYTES_PER_S / MESSAGES_PER_S);
+        let mut r = McapRecorder::new(Cursor::new(Vec::new()), &options).unwrap();
+        for s in 0..SECONDS {
+            for i in 0..MESSAGES_PER_S {
+                let t = (s * MESSAGES_PER_S + i) as u64;
+                r.write(&item(&a, t, &payload)).unwrap();
+            }
+            r.flush().unwrap();
+        }
+        let (cursor, _) = r.finish_into_inner().unwrap();
+        let bytes = cursor.into_inner();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert_eq!(summary.chunk_indexes.len(), SECONDS);
     }
 }
