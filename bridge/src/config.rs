@@ -185,10 +185,11 @@ pub struct HumanConfig {
     /// Where each recorded trajectory's mean wrist is placed, `base_link`, m (source `csv`).
     /// Default the synthetic human's rest pose (0.95, −0.22, 0.12).
     pub anchor: [f64; 3],
-    /// Frame rate of a human_assembly recording, Hz, > 0 (undocumented upstream). Default 20.
+    /// Frame rate of a human_assembly recording, Hz, in (0, 1000] ([`RATE_HZ`]; undocumented
+    /// upstream). Default 20.
     pub frame_rate_hz: f64,
-    /// Action labels (0–3) the simulated human performs in order (source `sim`).
-    /// Default `[0, 1, 2, 3]`.
+    /// Action labels (0–3) the simulated human performs in order (source `sim`), at most
+    /// [`MAX_MOTIONS`]. Default `[0, 1, 2, 3]`.
     pub motions: Vec<u8>,
     /// Lower corner of the box every observation must lie in, `base_link`, m
     /// ([`CellConfig::human_workspace_min`]). Default (−2, −2, −1.5).
@@ -313,7 +314,7 @@ impl Default for ReplanConfig {
 pub struct RatesConfig {
     /// Control loop, Hz, in [1, 1000] ([`CONTROL_HZ`]). Default 125.
     pub control_hz: f64,
-    /// Human tracking, Hz, in (0, control_hz]. Default 20.
+    /// Human tracking, Hz, in (0, 1000] ([`RATE_HZ`]) and ≤ control_hz. Default 20.
     pub human_hz: f64,
 }
 
@@ -321,6 +322,19 @@ pub struct RatesConfig {
 /// the safety controller's one-period look-ahead spans more than a human reach, and above
 /// 1 kHz the loop only re-sends the same setpoint between controller states (every 24 ms).
 pub const CONTROL_HZ: Range = Range::new(Bound::Inclusive(1.0), Bound::Inclusive(1000.0));
+
+/// Allowed rates of a human source, Hz (`rates.human_hz`, which is also ≤ `rates.control_hz`,
+/// and `human.frame_rate_hz`): above 1 kHz no tracker delivers a wrist and the predictor's
+/// sample period would be below the control loop's; a rate must be > 0.
+pub const RATE_HZ: Range = Range::new(Bound::Exclusive(0.0), Bound::Inclusive(1000.0));
+
+/// Longest `human.motions` list: the simulated human cycles through it, so a list longer than
+/// this repeats itself; the bound keeps the configuration's own memory small.
+pub const MAX_MOTIONS: usize = 1024;
+
+/// Most `faults.inject` drills (plus the `--inject` flags, checked when the drills are built):
+/// every drill is checked every tick.
+pub const MAX_INJECTIONS: usize = 256;
 
 impl Default for RatesConfig {
     fn default() -> Self {
@@ -469,8 +483,8 @@ pub struct FaultsConfig {
     /// A robot state older than this is stale: the robot holds until a fresh one, s, > 0
     /// ([`CellConfig::state_stale_after`]). Default 0.1.
     pub state_stale_after_s: f64,
-    /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see docs/faults.md).
-    /// Default none.
+    /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see docs/faults.md), at
+    /// most [`MAX_INJECTIONS`]. Default none.
     pub inject: Vec<String>,
 }
 

@@ -14,13 +14,23 @@
 //! Besides the paper's metrics the accumulator reports what a safety engineer asks next: the
 //! minimum distance over the trial, the share of time below `d_min`, the safety-controller
 //! intervention rate, the number of replans and the task completion time.
+//!
+//! Only finite distances are scored: a frame without one (no human in view, +∞, or a
+//! non-finite glitch) adds to the frame count and the efficiency but not to eq. 11, the
+//! minimum or the share below `d_min`, so one bad value cannot poison the mean. The distance
+//! is the one to the *measured* human; the safety controller's stale-tracking margin is kept
+//! apart ([`TrialMetrics::max_margin`], [`TrialMetrics::min_distance_with_margin`]), since a
+//! margin is what the controller assumed, not where the human was.
 
 /// Running sums over the frames of one trial. Push one frame per tick with [`push`](Self::push).
 #[derive(Debug, Clone, Default)]
 pub struct TrialAccumulator {
     frames: u64,
+    distance_frames: u64,
     sum_min_distance: f64,
     min_distance: f64,
+    max_margin: f64,
+    min_with_margin: f64,
     sum_target_distance: f64,
     frames_below_dmin: u64,
     interventions: u64,
@@ -35,8 +45,12 @@ pub struct TrialAccumulator {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Frame {
     /// Minimum distance between the human and the robot surfaces this frame, metres
-    /// (`min Dist(H_i, R_i)` of eq. 11). Use `f64::INFINITY` in human-free runs.
+    /// (`min Dist(H_i, R_i)` of eq. 11), against the measured (or true) human, without any
+    /// margin. Use `f64::INFINITY` in human-free runs; a non-finite value is not scored.
     pub min_distance: f64,
+    /// The margin the safety controller added around the human this frame (stale tracking,
+    /// a distrusted prediction), m, ≥ 0; reported apart from the distance.
+    pub margin: f64,
     /// Distance from the robot (flange) to the current task target, metres (`Dist(R_i, T)`).
     pub target_distance: f64,
     /// Whether the safety controller changed the command this frame.
@@ -94,7 +108,11 @@ impl RobotAtMinimum {
 pub struct TrialMetrics {
     /// Frames accumulated.
     pub frames: u64,
-    /// Eq. 11: mean over frames of the minimum human–robot distance, metres.
+    /// Frames with a finite distance: those eq. 11, the minimum and the share below `d_min`
+    /// are taken over.
+    pub distance_frames: u64,
+    /// Eq. 11: mean over the frames with a finite distance of the minimum human–robot
+    /// distance, metres (+∞ when no frame had one).
     pub safety: f64,
     /// Mean over frames of the robot–target distance, metres (the denominator of eq. 12).
     pub mean_target_distance: f64,
@@ -107,7 +125,14 @@ pub struct TrialMetrics {
     pub prediction_error_std: Option<f64>,
     /// Smallest human–robot distance of the trial, metres.
     pub min_distance: f64,
-    /// Share of frames with the distance below `d_min`, in [0, 1].
+    /// Largest margin the safety controller added around the human, m (0 when tracking was
+    /// never stale and the prediction never distrusted).
+    pub max_margin: f64,
+    /// Smallest `distance − margin` of the trial, m: what the safety controller kept from
+    /// its worst-case human. Below [`min_distance`](Self::min_distance) only while a margin
+    /// was in force; negative means the worst case overlapped the arm, not contact.
+    pub min_distance_with_margin: f64,
+    /// Share of the frames with a finite distance that were below `d_min`, in [0, 1].
     pub share_below_dmin: f64,
     /// Share of frames in which the safety controller intervened, in [0, 1].
     pub intervention_rate: f64,
@@ -124,6 +149,7 @@ impl TrialAccumulator {
     pub fn new() -> Self {
         Self {
             min_distance: f64::INFINITY,
+            min_with_margin: f64::INFINITY,
             ..Self::default()
         }
     }
@@ -131,18 +157,29 @@ impl TrialAccumulator {
     /// Adds one frame. `d_min` is the safety distance the share-below figure is taken against.
     pub fn push(&mut self, frame: Frame, d_min: f64) {
         self.frames += 1;
-        self.sum_min_distance += frame.min_distance;
-        if frame.min_distance < self.min_distance || self.at_min.is_none() {
-            self.at_min = Some(frame.robot);
+        let d = frame.min_distance;
+        if d.is_finite() {
+            self.distance_frames += 1;
+            self.sum_min_distance += d;
+            if d < self.min_distance || self.at_min.is_none() {
+                self.at_min = Some(frame.robot);
+            }
+            self.min_distance = self.min_distance.min(d);
+            if d < d_min {
+                self.frames_below_dmin += 1;
+            }
+            let margin = if frame.margin.is_finite() {
+                frame.margin.max(0.0)
+            } else {
+                0.0
+            };
+            self.max_margin = self.max_margin.max(margin);
+            self.min_with_margin = self.min_with_margin.min(d - margin);
         }
-        self.min_distance = self.min_distance.min(frame.min_distance);
         if frame.robot.protective_stop {
             self.frames_protective_stop += 1;
         }
         self.sum_target_distance += frame.target_distance;
-        if frame.min_distance < d_min {
-            self.frames_below_dmin += 1;
-        }
         if frame.intervened {
             self.interventions += 1;
         }
@@ -157,10 +194,16 @@ impl TrialAccumulator {
     /// same task (eq. 12's `D_RT`), when known.
     pub fn finish(&self, d_rt: Option<f64>) -> TrialMetrics {
         let n = self.frames.max(1) as f64;
+        let n_d = self.distance_frames.max(1) as f64;
         let mean_target_distance = self.sum_target_distance / n;
         TrialMetrics {
             frames: self.frames,
-            safety: self.sum_min_distance / n,
+            distance_frames: self.distance_frames,
+            safety: if self.distance_frames == 0 {
+                f64::INFINITY
+            } else {
+                self.sum_min_distance / n_d
+            },
             mean_target_distance,
             efficiency: d_rt.map(|d| efficiency(d, mean_target_distance)),
             prediction_error: (self.scored_predictions > 0)
@@ -173,7 +216,9 @@ impl TrialAccumulator {
                     .sqrt()
             }),
             min_distance: self.min_distance,
-            share_below_dmin: self.frames_below_dmin as f64 / n,
+            max_margin: self.max_margin,
+            min_distance_with_margin: self.min_with_margin,
+            share_below_dmin: self.frames_below_dmin as f64 / n_d,
             intervention_rate: self.interventions as f64 / n,
             share_protective_stop: self.frames_protective_stop as f64 / n,
             at_min_distance: self.at_min,
@@ -236,6 +281,7 @@ mod tests {
     fn frame(d: f64, t: f64, intervened: bool, e: Option<f64>) -> Frame {
         Frame {
             min_distance: d,
+            margin: 0.0,
             target_distance: t,
             intervened,
             prediction_error: e,
@@ -317,5 +363,28 @@ mod tests {
         assert!((mv.variance - 5.0 / 3.0).abs() < 1e-12);
         assert_eq!(MeanVar::of(&[7.0]).variance, 0.0);
         assert!(MeanVar::of(&[]).mean.is_nan());
+    }
+
+    #[test]
+    fn a_glitch_is_not_scored_and_the_margin_is_apart() {
+        let mut acc = TrialAccumulator::new();
+        let mut f = frame(0.5, 0.2, false, None);
+        acc.push(f, 0.15);
+        f.min_distance = f64::NAN;
+        acc.push(f, 0.15);
+        f.min_distance = 0.3;
+        f.margin = 0.8;
+        acc.push(f, 0.15);
+        let m = acc.finish(None);
+        assert_eq!((m.frames, m.distance_frames), (3, 2));
+        assert!((m.safety - 0.4).abs() < 1e-12, "{}", m.safety);
+        assert_eq!(m.min_distance, 0.3);
+        assert_eq!(m.max_margin, 0.8);
+        assert!((m.min_distance_with_margin - (-0.5)).abs() < 1e-12);
+        // A human-free trial: no finite distance, no share below d_min.
+        let mut free = TrialAccumulator::new();
+        free.push(frame(f64::INFINITY, 0.1, false, None), 0.15);
+        let m = free.finish(None);
+        assert_eq!((m.safety, m.min_distance, m.share_below_dmin), (f64::INFINITY, f64::INFINITY, 0.0));
     }
 }

@@ -273,6 +273,17 @@ pub struct SafetyTelemetry {
     pub closest_link: u32,
     /// Ticks with an intervention since start.
     pub interventions: u64,
+    /// Distance between the robot surfaces at the *measured* joints and the *measured* human
+    /// (the newest accepted observation as it was captured: no stale-tracking margin, no
+    /// prediction, no latency shift), metres; +∞ before the first accepted observation or
+    /// without a measured robot state. Updated every tick, holds included: this is what the
+    /// session's safety figures score (`min_distance` above is the safety controller's view,
+    /// with the margin, and is not updated while the arm is held).
+    pub measured_distance: f64,
+    /// Factor (in [0, 1]) the stale-tracking speed bound scaled the commanded speed by this
+    /// tick: 1 with fresh tracking, 0 when the arm is stopped before the worst-case envelope
+    /// of the human reaches it (docs/faults.md, "Stale tracking: the speed bound").
+    pub stale_speed_scale: f64,
 }
 
 /// Loop timing as measured by the driver.
@@ -542,6 +553,8 @@ impl Telemetry {
                 closest_human: zero,
                 closest_link: 0,
                 interventions: 0,
+                measured_distance: f64::INFINITY,
+                stale_speed_scale: 1.0,
             },
             timing: TimingTelemetry::default(),
             faults: FaultTelemetry::default(),

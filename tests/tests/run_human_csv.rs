@@ -81,7 +81,7 @@ fn serocs_run_replays_a_csv_human() {
         .lines()
         .find_map(|l| {
             l.trim()
-                .strip_prefix("safety (eq. 11, mean min distance to the tracked human): ")
+                .strip_prefix("safety (eq. 11, mean min distance to the measured human): ")
         })
         .unwrap_or_else(|| panic!("no safety line:\n{stdout}"));
     let metres: f64 = safety

@@ -155,7 +155,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
                     );
                 }
             }
-            k.0.check("human.frame_rate_hz", h.frame_rate_hz, Range::POSITIVE);
+            k.0.check("human.frame_rate_hz", h.frame_rate_hz, super::RATE_HZ);
         }
         HumanSource::Sim => {
             if h.motions.is_empty() {
@@ -172,7 +172,17 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         h.max_clock_lead_s,
         Range::new(Bound::Inclusive(0.0), Bound::Inclusive(1.0)),
     );
-    for (i, m) in h.motions.iter().enumerate() {
+    if h.motions.len() > super::MAX_MOTIONS {
+        k.fail(
+            "human.motions",
+            format!(
+                "must list at most {} motions, got {}",
+                super::MAX_MOTIONS,
+                h.motions.len()
+            ),
+        );
+    }
+    for (i, m) in h.motions.iter().enumerate().take(super::MAX_MOTIONS) {
         if *m > 3 {
             k.fail(
                 format!("human.motions[{i}]"),
@@ -198,7 +208,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
     // crate (a rate faulted here is not reported again as a period).
     let r = &c.rates;
     k.0.check("rates.control_hz", r.control_hz, CONTROL_HZ);
-    k.0.check("rates.human_hz", r.human_hz, Range::POSITIVE);
+    k.0.check("rates.human_hz", r.human_hz, super::RATE_HZ);
     if r.control_hz.is_finite() && r.human_hz.is_finite() && r.human_hz > r.control_hz {
         k.fail(
             "rates.human_hz",
@@ -276,7 +286,17 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
         RECORD_QUEUE,
     );
 
-    for (i, spec) in c.faults.inject.iter().enumerate() {
+    if c.faults.inject.len() > super::MAX_INJECTIONS {
+        k.fail(
+            "faults.inject",
+            format!(
+                "must list at most {} drills, got {}",
+                super::MAX_INJECTIONS,
+                c.faults.inject.len()
+            ),
+        );
+    }
+    for (i, spec) in c.faults.inject.iter().enumerate().take(super::MAX_INJECTIONS) {
         if let Err(e) = spec.parse::<crate::drill::Injection>() {
             k.fail(format!("faults.inject[{i}]"), e.to_string());
         }

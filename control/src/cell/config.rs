@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::cfs::CfsParams;
-use crate::params::{ParamErrors, Range};
+use crate::params::{Bound, ParamErrors, Range};
 use crate::predict::{PredictConfig, PredictorKind};
 use crate::ssa::SsaParams;
 
@@ -49,7 +49,8 @@ pub struct CellConfig {
     /// (−2, −2, −1.5): with `human_workspace_max`, 5 m × 4 m × 4 m around the robot's base,
     /// anywhere a person at the cell can put a hand). Outside: rejected `out_of_bounds`.
     pub human_workspace_min: [f64; 3],
-    /// Upper corner of that box, `base_link`, m, each > the lower (default (3, 2, 2.5)).
+    /// Upper corner of that box, `base_link`, m, each > the lower (default (3, 2, 2.5)); every
+    /// corner coordinate in ±[`HUMAN_WORKSPACE_LIMIT_M`].
     pub human_workspace_max: [f64; 3],
     /// Fastest plausible wrist motion between two observations, m/s, > 0 (default 3: above a
     /// fast arm reach, about 2 m/s, well below a tracker glitch); faster is rejected
@@ -94,6 +95,25 @@ pub struct CellConfig {
 /// state periods); 0.1 s covers that with margin, so the arm is never starved of a target and
 /// never handed one far beyond where it can be within that time.
 pub const SETPOINT_LEAD_TIME: f64 = 0.1;
+
+/// Allowed `human_stale_after` and `human_lost_after`, s: beyond a minute without a sample
+/// the human is not tracked at all, and a threshold that never fires is no fault detection.
+pub const FAULT_AFTER_S: Range = Range::new(Bound::Exclusive(0.0), Bound::Inclusive(60.0));
+
+/// Allowed `state_stale_after`, s: the KAREL driver reports every 24 ms; a state a second old
+/// is a link that is gone, and the arm must hold rather than be commanded from it.
+pub const STATE_STALE_AFTER_S: Range = Range::new(Bound::Exclusive(0.0), Bound::Inclusive(1.0));
+
+/// The largest magnitude of a corner of the human workspace box, m: the box is where a hand
+/// at the cell can be; a corner beyond a hundred metres is a typo or a unit error, and would
+/// let a tracker glitch (±1e9 m) through the gate as a plausible observation.
+pub const HUMAN_WORKSPACE_LIMIT_M: f64 = 100.0;
+
+/// The time the stale-tracking speed bound allows the arm from a stop command to rest, s: the
+/// setpoint's lead ([`SETPOINT_LEAD_TIME`]) plus the braking of an LR Mate 200iD/7L joint from
+/// full speed (about 0.4 s at 2.5 × its velocity limit per second, the deceleration the
+/// simulated controller models). See docs/faults.md, "Stale tracking: the speed bound".
+pub const STALE_STOP_TIME: f64 = 0.5;
 
 impl CellConfig {
     /// The setpoint's largest lead per joint, rad: `speed_override × velocity limit ×`
@@ -149,8 +169,8 @@ impl CellConfig {
             ("replan_interval", self.replan_interval, Range::POSITIVE),
             ("tracking_gain", self.tracking_gain, Range::NON_NEGATIVE),
             ("goal_tolerance", self.goal_tolerance, Range::POSITIVE),
-            ("human_stale_after", self.human_stale_after, Range::POSITIVE),
-            ("human_lost_after", self.human_lost_after, Range::POSITIVE),
+            ("human_stale_after", self.human_stale_after, FAULT_AFTER_S),
+            ("human_lost_after", self.human_lost_after, FAULT_AFTER_S),
             (
                 "human_speed_bound",
                 self.human_speed_bound,
@@ -162,7 +182,7 @@ impl CellConfig {
                 self.human_jump_tolerance,
                 Range::NON_NEGATIVE,
             ),
-            ("state_stale_after", self.state_stale_after, Range::POSITIVE),
+            ("state_stale_after", self.state_stale_after, STATE_STALE_AFTER_S),
             (
                 "prediction_max_jump",
                 self.prediction_max_jump,
@@ -185,6 +205,16 @@ impl CellConfig {
         }
         for i in 0..3 {
             let (lo, hi) = (self.human_workspace_min[i], self.human_workspace_max[i]);
+            for (key, v) in [("human_workspace_min", lo), ("human_workspace_max", hi)] {
+                if v.is_finite() && v.abs() > HUMAN_WORKSPACE_LIMIT_M {
+                    e.push(
+                        format!("{key}[{i}]"),
+                        format!(
+                            "must be in [-{HUMAN_WORKSPACE_LIMIT_M}, {HUMAN_WORKSPACE_LIMIT_M}] m, got {v}"
+                        ),
+                    );
+                }
+            }
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 e.push(
                     format!("human_workspace_max[{i}]"),

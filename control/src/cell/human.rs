@@ -27,7 +27,8 @@ use crate::ssa::{HumanState, MAX_HUMAN_STATES};
 use crate::telemetry::{MAX_PREDICTION_STEPS, RejectReason, fault};
 
 use super::gate::{self, GateLimits};
-use super::{Cell, HumanObservation};
+use super::{Cell, HumanObservation, STALE_STOP_TIME};
+use crate::robot::JointVector;
 
 /// The human as the safety controller and the planner see it this tick.
 pub(super) struct HumanView {
@@ -127,6 +128,42 @@ impl Cell {
             states: humans,
             occupancy,
             len: n_humans,
+        }
+    }
+
+    /// The stale-tracking speed bound (docs/faults.md, "Stale tracking: the speed bound"):
+    /// the factor in [0, 1] that scales the command `u` at the measured joints `q` so the arm,
+    /// told to stop at any later tick, is at rest before the human's worst-case envelope
+    /// reaches it. The envelope is the newest accepted observation grown at
+    /// `human_max_speed` since its capture; its gap to the arm is `g = d − v_h·age`. Within
+    /// [`STALE_STOP_TIME`] plus one step `dt` the arm's fastest surface point covers at most
+    /// `v_r·(T + dt)` and the envelope `v_h·(T + dt)`, so the bound is
+    /// `v_r ≤ g / (T + dt) − v_h`, and 0 (stop) once that is not positive. `v_r` is bounded
+    /// from the joint speeds: `Σ_j |u_j|·ρ_j`, `ρ_j` the farthest capsule surface driven by
+    /// joint `j` from its axis origin. Allocates nothing.
+    pub(super) fn stale_speed_scale(
+        &mut self,
+        t: f64,
+        q: &JointVector,
+        u: &JointVector,
+        dt: f64,
+    ) -> f64 {
+        let Some(obs) = self.last_obs else {
+            return 0.0;
+        };
+        self.model.forward_kinematics(q, &mut self.poses);
+        let d = crate::study::true_distance(&self.poses, obs.wrist, obs.elbow, &self.cfg.ssa.radii);
+        let v_h = self.cfg.human_max_speed;
+        let gap = d - v_h * (t - obs.t_capture).max(0.0);
+        let allowed = gap / (STALE_STOP_TIME + dt) - v_h;
+        if !(allowed > 0.0) {
+            return 0.0;
+        }
+        let v_r = self.poses.surface_speed_bound(u);
+        if v_r <= allowed {
+            1.0
+        } else {
+            allowed / v_r
         }
     }
 
@@ -235,3 +272,4 @@ impl Cell {
         }) && p.std_dev[..p.horizon].iter().all(|s| s.is_finite())
     }
 }
+

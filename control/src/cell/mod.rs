@@ -63,7 +63,10 @@ mod report;
 mod scoring;
 
 use config::validate;
-pub use config::{CellConfig, SETPOINT_LEAD_TIME};
+pub use config::{
+    CellConfig, FAULT_AFTER_S, HUMAN_WORKSPACE_LIMIT_M, SETPOINT_LEAD_TIME, STALE_STOP_TIME,
+    STATE_STALE_AFTER_S,
+};
 pub use gate::FUTURE_TOLERANCE_S;
 use scoring::PredictionScorer;
 
@@ -457,6 +460,9 @@ impl Cell {
         faults |= view.faults;
         let (margin, human_lost, n_humans) = (view.margin, view.lost, view.len);
         let (humans, occupancy) = (view.states, view.occupancy);
+        // Set before a hold returns too, so the margin in force is what a held tick reports.
+        self.telemetry.human.margin = margin;
+        self.telemetry.safety.stale_speed_scale = 1.0;
 
         // Robot state and link.
         let fresh = input
@@ -563,12 +569,29 @@ impl Cell {
             u = JointVector::zeros();
             hold = true;
         }
+        // Stale tracking: the speed bound of docs/faults.md (the arm at rest before the
+        // human's worst-case envelope can reach it). It scales the command and the setpoint's
+        // lead alike, so the arm cannot run on to a lead taken at full speed.
+        let stale_scale = if view.faults & fault::HUMAN_STALE != 0 && !human_lost {
+            self.stale_speed_scale(t, &q, &u, dt)
+        } else {
+            1.0
+        };
+        self.telemetry.safety.stale_speed_scale = stale_scale;
+        if stale_scale < 1.0 {
+            u *= stale_scale;
+        }
+        if stale_scale == 0.0 {
+            hold = true;
+            // Restart as after any hold once the bound lets the arm move again.
+            self.controlling = false;
+        }
 
         // 5. The setpoint.
         let limits = self.model.limits();
         let mut sp = self.setpoint.unwrap_or(q) + u * setpoint_step;
         for j in 0..DOF {
-            let lead = self.cfg.setpoint_lead(limits.velocity[j]);
+            let lead = self.cfg.setpoint_lead(limits.velocity[j]) * stale_scale;
             sp[j] = sp[j].clamp(q[j] - lead, q[j] + lead);
         }
         if restarting {
@@ -609,7 +632,6 @@ impl Cell {
             s.closest_link = c.link as u32;
         }
         self.telemetry.plan.replanned = replanned;
-        self.telemetry.human.margin = margin;
         self.finish(t, faults, q, Some(state.qd), sp, u, hold, Some(state.age))
     }
 }

@@ -26,6 +26,14 @@ impl Cell {
             .frame_pose(&self.poses, self.flange.0, &self.flange.1)
             .translation
             .vector;
+        // Scored every tick, holds included, against the measured human only (the newest
+        // accepted observation): no margin, no prediction, and no rejected sample.
+        self.telemetry.safety.measured_distance = match (self.last_obs, qd.is_some()) {
+            (Some(o), true) => {
+                crate::study::true_distance(&self.poses, o.wrist, o.elbow, &self.cfg.ssa.radii)
+            }
+            _ => f64::INFINITY,
+        };
         let target = self.task.goal().flange_position;
         let r = &mut self.telemetry.robot;
         r.q = q.into();

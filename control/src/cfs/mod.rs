@@ -44,6 +44,11 @@ pub const MAX_HORIZON: usize = 63;
 /// Allowed [`CfsParams::horizon`]: at least 2 steps, at most [`MAX_HORIZON`].
 pub const HORIZON: CountRange = CountRange::new(2, MAX_HORIZON as u64);
 
+/// Allowed [`CfsParams::max_iterations`]: each iteration is one QP over the whole horizon
+/// (milliseconds), and CFS converges in a handful; beyond 100 a solve takes longer than the
+/// plan it makes is good for, and a typo of 1e6 would hold the planner for minutes.
+pub const MAX_ITERATIONS: CountRange = CountRange::new(1, 100);
+
 /// Links linearised per (step, obstacle): the closest ones.
 pub const LINKS_PER_OBSTACLE: usize = 2;
 
@@ -91,7 +96,8 @@ pub struct CfsParams {
     /// Convergence on the cost: CFS also stops once the cost changes by at most this fraction
     /// between two iterates, > 0 (default 1e-3); whichever is met first.
     pub cost_tolerance: f64,
-    /// Iteration limit (convex sub-problems per plan), ≥ 1 (default 10).
+    /// Iteration limit (convex sub-problems per plan), in [1, 100] ([`MAX_ITERATIONS`])
+    /// (default 10).
     pub max_iterations: usize,
 }
 
@@ -156,7 +162,7 @@ impl CfsParams {
         e.check_count(
             "max_iterations",
             self.max_iterations as u64,
-            CountRange::at_least(1),
+            MAX_ITERATIONS,
         );
         e.into_result()
     }

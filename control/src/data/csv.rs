@@ -6,8 +6,11 @@
 //! 0.05,0.949,-0.219,0.121,0,1,s01
 //! ```
 //! * First line: exactly the header `t,x,y,z,action,trial,subject`.
-//! * `t` seconds, `x y z` metres (finite decimals); `action`, `trial`: unsigned integers;
-//!   `subject`: non-empty `[A-Za-z0-9_.-]`. Comma-separated, no quoting, no spaces.
+//! * `t` seconds, `x y z` metres (finite decimals, each coordinate within ±[`MAX_COORDINATE_M`]);
+//!   `action`: an action label in 0–[`MAX_ACTION`] (the four motions of the data sets);
+//!   `trial`: an unsigned integer; `subject`: non-empty `[A-Za-z0-9_.-]`. Comma-separated, no
+//!   quoting, no spaces.
+//! * At most [`MAX_FILE_BYTES`] (the file is read whole).
 //! * Consecutive rows with the same `(subject, trial)` form one trajectory; a pair may not
 //!   reappear later, and `t` must increase strictly inside a trajectory.
 //! * Lines starting with `#` are comments; blank lines are not allowed except at the end.
@@ -22,6 +25,22 @@ use std::path::Path;
 
 /// The required header line.
 pub const HEADER: &str = "t,x,y,z,action,trial,subject";
+
+/// The largest action label: the data sets' four motions are 0–3
+/// ([`super::synthetic::MOTIONS`]); a 99 is a corrupt file, not a fifth motion the predictor
+/// was trained on.
+pub const MAX_ACTION: u32 = super::synthetic::MOTIONS - 1;
+
+/// The largest coordinate magnitude, m: ten metres from the origin of any tracker or robot
+/// frame is beyond any cell a wrist is recorded in; ±1e9 m is a unit or export error.
+pub const MAX_COORDINATE_M: f64 = 10.0;
+
+/// The largest CSV file read, bytes (256 MiB: about four million rows, some fifty hours of a
+/// wrist at 20 Hz); the file is held in memory while it is parsed.
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+
+/// The column names, for the messages.
+const COLUMNS: [&str; 7] = ["t", "x", "y", "z", "action", "trial", "subject"];
 
 /// Parses CSV text; `path` names the source in errors and provenance.
 pub fn parse(text: &str, path: &str) -> Result<Vec<Trajectory>, DataError> {
@@ -78,18 +97,41 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<Trajectory>, DataError> {
                 .parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| err(n, c + 1, format!("{:?} is not a finite number", fields[c])))?;
+                .ok_or_else(|| {
+                    err(
+                        n,
+                        c + 1,
+                        format!("{}: {:?} is not a finite number", COLUMNS[c], fields[c]),
+                    )
+                })?;
+            if c > 0 && v.abs() > MAX_COORDINATE_M {
+                return Err(err(
+                    n,
+                    c + 1,
+                    format!(
+                        "{}: {} m is outside [-{MAX_COORDINATE_M}, {MAX_COORDINATE_M}] m",
+                        COLUMNS[c], fields[c]
+                    ),
+                ));
+            }
         }
         let uint = |c: usize| {
             fields[c].parse::<u32>().map_err(|_| {
                 err(
                     n,
                     c + 1,
-                    format!("{:?} is not an unsigned integer", fields[c]),
+                    format!("{}: {:?} is not an unsigned integer", COLUMNS[c], fields[c]),
                 )
             })
         };
         let (action, trial) = (uint(4)?, uint(5)?);
+        if action > MAX_ACTION {
+            return Err(err(
+                n,
+                5,
+                format!("action: {action} is not an action label 0–{MAX_ACTION}"),
+            ));
+        }
         let subject = fields[6];
         if subject.is_empty()
             || !subject
@@ -143,10 +185,20 @@ pub fn parse(text: &str, path: &str) -> Result<Vec<Trajectory>, DataError> {
 /// Reads and parses a CSV file.
 pub fn load(path: &Path) -> Result<Vec<Trajectory>, DataError> {
     let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| DataError::Io {
+    let io = |source| DataError::Io {
         path: p.clone(),
         source,
-    })?;
+    };
+    let len = std::fs::metadata(path).map_err(io)?.len();
+    if len > MAX_FILE_BYTES {
+        return Err(DataError::Parse {
+            path: p.clone(),
+            line: 1,
+            column: 1,
+            message: format!("{len} bytes is more than the {MAX_FILE_BYTES} a CSV file may hold"),
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(io)?;
     parse(&text, &p)
 }
 
@@ -233,5 +285,28 @@ mod tests {
         );
         assert_eq!(lc(&format!("{h}0,1,2,3,0,1,s\n\n1,1,2,3,0,1,s\n")), (3, 1));
         assert_eq!(lc(&format!("{h}0,1,2,3,0,1,s,extra\n")), (2, 8));
+    }
+
+    /// Issue #17, defect 5: an action label or a coordinate out of range is refused, naming
+    /// the file, the line and the field.
+    #[test]
+    fn out_of_range_labels_and_coordinates_name_line_and_field() {
+        let h = "t,x,y,z,action,trial,subject\n";
+        let (l, c, m) = bad(&format!("{h}0,1,2,3,0,1,s\n0.05,1,2,3,99,1,s\n"));
+        assert_eq!((l, c), (3, 5));
+        assert_eq!(m, "action: 99 is not an action label 0–3");
+        let (l, c, m) = bad(&format!("{h}0,1,-1e9,3,0,1,s\n"));
+        assert_eq!((l, c), (2, 3));
+        assert_eq!(m, "y: -1e9 m is outside [-10, 10] m");
+        assert_eq!(lc(&format!("{h}0,1,2,10.001,0,1,s\n")), (2, 4));
+        // The edges are in range.
+        parse(&format!("{h}0,-10,10,0,3,1,s\n"), "f.csv").unwrap();
+        let e = DataError::Parse {
+            path: "f.csv".into(),
+            line: 3,
+            column: 5,
+            message: "action: 99 is not an action label 0–3".into(),
+        };
+        assert_eq!(e.to_string(), "f.csv:3:5: action: 99 is not an action label 0–3");
     }
 }

@@ -42,6 +42,28 @@ impl LinkPoses {
     pub fn capsules(&self) -> &[Capsule] {
         &self.capsules[..self.n_capsules]
     }
+
+    /// An upper bound on the speed of every point of the collision capsules under joint
+    /// velocities `u`, m/s: `Σ_j |u_j|·ρ_j`, where `ρ_j` is the largest distance from joint
+    /// `j`'s origin to a capsule it moves (segment end plus radius: a point turning about an
+    /// axis moves at most its distance from any point of the axis times the joint speed). The
+    /// stale-tracking speed bound of the cell is stated in it (docs/faults.md).
+    pub fn surface_speed_bound(&self, u: &JointVector) -> f64 {
+        (0..DOF)
+            .map(|j| {
+                let o = self.joint_origins[j];
+                let reach = self
+                    .capsules()
+                    .iter()
+                    .zip(&self.capsule_links)
+                    // Joint j moves chain link j + 1 onwards.
+                    .filter(|(_, link)| **link > j)
+                    .map(|(c, _)| (c.a - o).norm().max((c.b - o).norm()) + c.radius)
+                    .fold(0.0, f64::max);
+                u[j].abs() * reach
+            })
+            .sum()
+    }
 }
 
 impl RobotModel {

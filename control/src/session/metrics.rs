@@ -150,6 +150,7 @@ mod tests {
     fn frame(d: f64) -> Frame {
         Frame {
             min_distance: d,
+            margin: 0.0,
             target_distance: 99.0,
             intervened: false,
             prediction_error: None,

@@ -531,12 +531,17 @@ impl Session {
             return;
         }
         let tel = self.telemetry();
-        let min_distance = input.truth_min_distance.unwrap_or(tel.safety.min_distance);
+        // The measured human only (no margin, no rejected sample), every tick, holds
+        // included: `safety.measured_distance`; the margin goes apart.
+        let min_distance = input
+            .truth_min_distance
+            .unwrap_or(tel.safety.measured_distance);
         if input.truth_min_distance.is_none() && !min_distance.is_finite() {
             return;
         }
         let frame = Frame {
             min_distance,
+            margin: tel.human.margin,
             target_distance: tel.robot.target_distance,
             intervened: tel.safety.intervened,
             prediction_error: tel.prediction.realised_error,

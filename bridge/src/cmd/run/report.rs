@@ -49,12 +49,26 @@ pub(super) fn summary(
             "  safety (eq. 11): not scored (no frame with a tracked human while the session controlled the arm)"
         );
     } else {
+        // Against the measured human only, holds included, finite values only (docs/faults.md,
+        // "The session summary: what its distances are"); the margin is reported apart.
         println!(
-            "  safety (eq. 11, mean min distance to the tracked human): {:.4} m; minimum {:.4} m; below d_min {:.2} %",
+            "  safety (eq. 11, mean min distance to the measured human): {:.4} m; minimum {:.4} m; below d_min {:.2} %",
             m.safety,
             m.min_distance,
             100.0 * m.share_below_dmin
         );
+        if m.max_margin > 0.0 {
+            println!(
+                "  safety controller's margin (stale tracking, distrusted prediction): up to {:.4} m; minimum distance less the margin {:.4} m (the worst case assumed, not contact)",
+                m.max_margin, m.min_distance_with_margin
+            );
+        }
+        if m.distance_frames < m.frames {
+            println!(
+                "  ({} frames without a measured distance are not in the safety figures)",
+                m.frames - m.distance_frames
+            );
+        }
         if m.min_distance < 0.0
             && let Some(who) = &m.at_min_distance
         {
