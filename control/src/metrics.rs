@@ -385,6 +385,9 @@ mod tests {
         let mut free = TrialAccumulator::new();
         free.push(frame(f64::INFINITY, 0.1, false, None), 0.15);
         let m = free.finish(None);
-        assert_eq!((m.safety, m.min_distance, m.share_below_dmin), (f64::INFINITY, f64::INFINITY, 0.0));
+        assert_eq!(
+            (m.safety, m.min_distance, m.share_below_dmin),
+            (f64::INFINITY, f64::INFINITY, 0.0)
+        );
     }
 }

@@ -55,7 +55,8 @@ fn run(cfg: CellConfig, duration: f64, human: &HumanAt, estop: (f64, f64)) -> Ru
     let mut truth: Option<Vector3<f64>> = None;
     for k in 0..(duration / dt).round() as u64 {
         let t = k as f64 * dt;
-        f.model.forward_kinematics(&link.arm().positions, &mut poses);
+        f.model
+            .forward_kinematics(&link.arm().positions, &mut poses);
         link.poll(t);
         let (state, status) = link.report(t);
         let in_estop = t >= estop.0 && t < estop.1;
@@ -116,7 +117,11 @@ fn the_minimum_is_the_measured_one_and_the_margin_is_apart() {
     };
     let r = run(cfg(), 4.0, &human, (f64::INFINITY, f64::INFINITY));
     let m = r.metrics;
-    assert!(r.true_min > 0.3, "the set-up keeps the human away: {}", r.true_min);
+    assert!(
+        r.true_min > 0.3,
+        "the set-up keeps the human away: {}",
+        r.true_min
+    );
     assert!(
         m.min_distance >= r.true_min - 0.02 && m.min_distance <= r.true_min + 0.05,
         "reported minimum {} against the true {}",
@@ -185,6 +190,9 @@ fn glitches_do_not_poison_the_mean() {
         a.safety,
         b.safety
     );
-    assert!((a.min_distance - b.min_distance).abs() < 0.02, "{a:?} {b:?}");
+    assert!(
+        (a.min_distance - b.min_distance).abs() < 0.02,
+        "{a:?} {b:?}"
+    );
     assert!(b.safety < 2.0 && b.min_distance < 2.0, "{b:?}");
 }

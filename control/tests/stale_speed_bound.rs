@@ -83,7 +83,10 @@ fn run(offset: Vector3<f64>, unseen_from: f64, duration: f64) -> Seen {
         let age = t - last_seen;
         let stale = tel.faults.is_active(fault::HUMAN_STALE);
         if stale {
-            assert!(age > stale_after && age <= lost_after + dt, "t = {t}: age {age}");
+            assert!(
+                age > stale_after && age <= lost_after + dt,
+                "t = {t}: age {age}"
+            );
             if seen.stale_ticks == 0 {
                 seen.speed_at_stale = arm.velocities.amax();
             }
@@ -130,7 +133,11 @@ fn a_stale_human_near_the_arm_never_has_its_envelope_reach_a_moving_arm() {
     );
     assert!(seen.bounded_ticks > 0, "{seen:?}");
     assert!(seen.envelope_reached, "{seen:?}");
-    assert_eq!(seen.over_bound, vec![], "commanded surface speed over the bound");
+    assert_eq!(
+        seen.over_bound,
+        vec![],
+        "commanded surface speed over the bound"
+    );
     assert_eq!(
         seen.moving_in_envelope,
         vec![],

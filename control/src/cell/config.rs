@@ -182,7 +182,11 @@ impl CellConfig {
                 self.human_jump_tolerance,
                 Range::NON_NEGATIVE,
             ),
-            ("state_stale_after", self.state_stale_after, STATE_STALE_AFTER_S),
+            (
+                "state_stale_after",
+                self.state_stale_after,
+                STATE_STALE_AFTER_S,
+            ),
             (
                 "prediction_max_jump",
                 self.prediction_max_jump,

@@ -160,11 +160,7 @@ impl Cell {
             return 0.0;
         }
         let v_r = self.poses.surface_speed_bound(u);
-        if v_r <= allowed {
-            1.0
-        } else {
-            allowed / v_r
-        }
+        if v_r <= allowed { 1.0 } else { allowed / v_r }
     }
 
     /// Latency compensation (module docs): how far the human has moved since the newest
@@ -272,4 +268,3 @@ impl Cell {
         }) && p.std_dev[..p.horizon].iter().all(|s| s.is_finite())
     }
 }
-

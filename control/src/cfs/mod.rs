@@ -159,11 +159,7 @@ impl CfsParams {
         e.check("separation_speed", self.separation_speed, Range::POSITIVE);
         e.check("tolerance", self.tolerance, Range::POSITIVE);
         e.check("cost_tolerance", self.cost_tolerance, Range::POSITIVE);
-        e.check_count(
-            "max_iterations",
-            self.max_iterations as u64,
-            MAX_ITERATIONS,
-        );
+        e.check_count("max_iterations", self.max_iterations as u64, MAX_ITERATIONS);
         e.into_result()
     }
 }

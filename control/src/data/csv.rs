@@ -307,6 +307,9 @@ mod tests {
             column: 5,
             message: "action: 99 is not an action label 0–3".into(),
         };
-        assert_eq!(e.to_string(), "f.csv:3:5: action: 99 is not an action label 0–3");
+        assert_eq!(
+            e.to_string(),
+            "f.csv:3:5: action: 99 is not an action label 0–3"
+        );
     }
 }
