@@ -474,13 +474,13 @@ impl RecordConfig {
 #[serde(default, deny_unknown_fields)]
 pub struct FaultsConfig {
     /// Human tracking older than this is stale: the human is held at the last position with
-    /// a margin growing at the human speed bound, s, > 0 ([`CellConfig::human_stale_after`]).
+    /// a margin growing at the human speed bound, s, in (0, 60] ([`CellConfig::human_stale_after`]).
     /// Default 0.25.
     pub human_stale_after_s: f64,
-    /// Human tracking older than this is lost: the robot stops, s, ≥ human_stale_after_s
+    /// Human tracking older than this is lost: the robot stops, s, in (0, 60], ≥ human_stale_after_s
     /// ([`CellConfig::human_lost_after`]). Default 1.0.
     pub human_lost_after_s: f64,
-    /// A robot state older than this is stale: the robot holds until a fresh one, s, > 0
+    /// A robot state older than this is stale: the robot holds until a fresh one, s, in (0, 1]
     /// ([`CellConfig::state_stale_after`]). Default 0.1.
     pub state_stale_after_s: f64,
     /// Fault drills, each `KIND@T[+DUR]` in seconds of session time (see docs/faults.md), at
@@ -1402,5 +1402,215 @@ mod tests {
             RunConfig::default().record.recorder_options(),
             crate::record::RecorderOptions::default()
         );
+    }
+
+    /// Keys that take any finite value of their sign without costing memory or time, and
+    /// why; every other numeric key refuses an absurd value (issue #17, defect 5).
+    const UNBOUNDED_ABOVE: [(&str, &str); 24] = [
+        ("human.seed", "a seed: every value is a valid one"),
+        (
+            "human.max_speed_mps",
+            "the gate's speed bound: larger lets more through, costs nothing",
+        ),
+        (
+            "human.jump_tolerance_m",
+            "the gate's noise allowance: larger lets more through, costs nothing",
+        ),
+        ("ssa.d_min", "larger only keeps the arm farther away"),
+        (
+            "ssa.k_phi",
+            "larger only makes the safety index more cautious",
+        ),
+        (
+            "ssa.eta",
+            "larger only makes the safety controller step in sooner",
+        ),
+        ("ssa.q_weights", "a metric weight: scale-free"),
+        ("ssa.radii.wrist", "larger only keeps the arm farther away"),
+        (
+            "ssa.radii.forearm",
+            "larger only keeps the arm farther away",
+        ),
+        (
+            "ssa.resume_after_s",
+            "larger only keeps a protective stop longer",
+        ),
+        (
+            "cfs.dt",
+            "the plan's step: the horizon (bounded) fixes the work",
+        ),
+        ("cfs.w_goal", "a cost weight: scale-free"),
+        ("cfs.w_terminal", "a cost weight: scale-free"),
+        ("cfs.w_vel", "a cost weight: scale-free"),
+        ("cfs.w_acc", "a cost weight: scale-free"),
+        (
+            "cfs.static_clearance",
+            "larger only keeps the plan farther from obstacles",
+        ),
+        (
+            "cfs.human_clearance",
+            "larger only keeps the plan farther from the human",
+        ),
+        (
+            "cfs.radii.wrist",
+            "larger only keeps the plan farther from the human",
+        ),
+        (
+            "cfs.radii.forearm",
+            "larger only keeps the plan farther from the human",
+        ),
+        (
+            "cfs.separation_speed",
+            "a rate the clearance may grow at: larger costs nothing",
+        ),
+        (
+            "cfs.tolerance",
+            "larger only stops the iterations (bounded) sooner",
+        ),
+        (
+            "cfs.cost_tolerance",
+            "larger only stops the iterations (bounded) sooner",
+        ),
+        (
+            "replan.distance",
+            "larger replans at every replan.interval, no more often",
+        ),
+        ("replan.interval", "larger replans less often"),
+    ];
+
+    /// Every numeric leaf key of the file (array keys by their first element).
+    fn numeric_keys() -> Vec<(String, bool)> {
+        fn walk(prefix: &str, t: &toml::Table, out: &mut Vec<(String, bool)>) {
+            for (k, v) in t {
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                match v {
+                    toml::Value::Table(inner) => walk(&key, inner, out),
+                    toml::Value::Integer(_) => out.push((key, true)),
+                    toml::Value::Float(_) => out.push((key, false)),
+                    toml::Value::Array(a) => match a.first() {
+                        Some(toml::Value::Integer(_)) => out.push((key, true)),
+                        Some(toml::Value::Float(_)) => out.push((key, false)),
+                        _ => {}
+                    },
+                    _ => {}
+                }
+            }
+        }
+        let mut out = Vec::new();
+        walk(
+            "",
+            &toml::Table::try_from(RunConfig::default()).unwrap(),
+            &mut out,
+        );
+        out
+    }
+
+    /// The `--set` value of `key` with `absurd` in place of its (first) element.
+    fn with_value(key: &str, absurd: &str) -> String {
+        let table = toml::Table::try_from(RunConfig::default()).unwrap();
+        let mut v = &toml::Value::Table(table);
+        for part in key.split('.') {
+            v = &v[part];
+        }
+        match v.as_array() {
+            Some(a) => {
+                let rest: Vec<String> = a.iter().skip(1).map(|x| x.to_string()).collect();
+                format!("[{}]", [vec![absurd.to_string()], rest].concat().join(", "))
+            }
+            None => absurd.to_string(),
+        }
+    }
+
+    /// Issue #17, defect 5, as a table over every numeric key: an absurd value (±1e12) is
+    /// refused, by its type or its range, with a message naming the key and the value; only
+    /// the keys of `UNBOUNDED_ABOVE` take a huge value of their sign, each for a stated reason.
+    #[test]
+    fn every_numeric_key_refuses_absurd_values() {
+        let keys = numeric_keys();
+        assert!(keys.len() > 50, "{keys:?}");
+        let mut accepted = Vec::new();
+        for (key, integer) in &keys {
+            for big in ["1e12", "-1e12"] {
+                let absurd = match (integer, big) {
+                    (true, "1e12") => "1000000000000",
+                    (true, _) => "-1000000000000",
+                    (false, b) => b,
+                };
+                let value = with_value(key, absurd);
+                let mut c = RunConfig::default();
+                let why = match c.apply_override(key, &value) {
+                    // Refused by its type (a port is a u16): the message names the key.
+                    Err(e) => e.to_string(),
+                    Ok(()) => match c.validate() {
+                        Ok(()) => {
+                            accepted.push(format!("{key} = {value}"));
+                            continue;
+                        }
+                        Err(e) => e.to_string(),
+                    },
+                };
+                // 1e12 is shown as 1000000000000 (or, by the TOML reader, as written).
+                assert!(
+                    why.contains(key.as_str())
+                        && (why.contains("1000000000000") || why.contains("1e12")),
+                    "{key} = {value}: the refusal names neither key nor value: {why}"
+                );
+                assert!(
+                    why.contains("must") || why.contains("invalid") || why.contains("out of range"),
+                    "{key} = {value}: the refusal gives no range: {why}"
+                );
+            }
+        }
+        let allowed: Vec<String> = keys
+            .iter()
+            .filter(|(k, _)| UNBOUNDED_ABOVE.iter().any(|(u, _)| u == k))
+            .map(|(k, i)| {
+                format!(
+                    "{k} = {}",
+                    with_value(k, if *i { "1000000000000" } else { "1e12" })
+                )
+            })
+            .collect();
+        let unlisted: Vec<_> = accepted.iter().filter(|a| !allowed.contains(*a)).collect();
+        assert_eq!(unlisted, Vec::<&String>::new(), "absurd values accepted");
+        // The list names only real keys, and every bound it does not list is real.
+        for (u, _) in UNBOUNDED_ABOVE {
+            assert!(keys.iter().any(|(k, _)| k == u), "{u} is not a key");
+        }
+    }
+
+    /// The issue's own case: refused at once, naming the key, the value and the range.
+    #[test]
+    fn a_control_rate_of_1e9_is_refused() {
+        let e = RunConfig::from_sources(None::<&Path>, &["rates.control_hz=1e9"])
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            e,
+            "--set: rates.control_hz: must be in [1, 1000], got 1000000000"
+        );
+    }
+
+    #[test]
+    fn lists_are_bounded() {
+        let mut c = RunConfig::default();
+        c.human.motions = vec![0; MAX_MOTIONS + 1];
+        c.faults.inject = vec!["estop@1".into(); MAX_INJECTIONS + 1];
+        let e = c.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("human.motions: must list at most 1024 motions, got 1025"),
+            "{e}"
+        );
+        assert!(
+            e.contains("faults.inject: must list at most 256 drills, got 257"),
+            "{e}"
+        );
+        c.human.motions = vec![3; MAX_MOTIONS];
+        c.faults.inject = vec!["estop@1".into(); MAX_INJECTIONS];
+        c.validate().unwrap();
     }
 }

@@ -174,6 +174,81 @@ impl Drop for SignalListener {
     }
 }
 
+/// Ends the process promptly when a SIGINT or SIGTERM arrives while start-up still runs
+/// synchronously (loading the URDF, the model file or the task, opening the recording): the
+/// loop that would see the [`Shutdown`] flag has not started, so without this the first signal
+/// would wait for the whole start-up. Until [`disarm`](Self::disarm), a raised flag prints
+/// `serocs <command>: stopped by signal N during start-up (<phase>)` on stderr and exits with
+/// status 128 + N; nothing has been commanded to the arm before the loop starts.
+pub struct StartupGuard {
+    state: Arc<Mutex<GuardState>>,
+    thread: Option<JoinHandle<()>>,
+}
+
+struct GuardState {
+    armed: bool,
+    phase: &'static str,
+}
+
+impl StartupGuard {
+    /// Starts watching `shutdown` for `command` (named in the message), in `phase`.
+    pub fn arm(
+        shutdown: &Shutdown,
+        command: &'static str,
+        phase: &'static str,
+    ) -> io::Result<Self> {
+        let state = Arc::new(Mutex::new(GuardState { armed: true, phase }));
+        let (flag, watched) = (shutdown.clone(), Arc::clone(&state));
+        let thread = std::thread::Builder::new()
+            .name("serocs-startup".into())
+            .spawn(move || {
+                loop {
+                    // Polls `armed` every 100 ms, so the thread ends soon after a disarm.
+                    let raised = flag.wait_timeout(Duration::from_millis(100));
+                    // Under the lock: a disarm either came first (the caller handles the
+                    // signal) or waits for this exit.
+                    let s = watched.lock().unwrap_or_else(|p| p.into_inner());
+                    if !s.armed {
+                        return;
+                    }
+                    match flag.reason() {
+                        Some(ShutdownReason::Signal(sig)) => {
+                            eprintln!(
+                                "serocs {command}: stopped by signal {sig} during start-up ({}); nothing was commanded",
+                                s.phase
+                            );
+                            std::process::exit(128 + sig);
+                        }
+                        Some(ShutdownReason::Requested) => return,
+                        None => debug_assert!(!raised),
+                    }
+                }
+            })?;
+        Ok(Self {
+            state,
+            thread: Some(thread),
+        })
+    }
+
+    /// Names what start-up is doing now (for the message).
+    pub fn phase(&self, phase: &'static str) {
+        self.state.lock().unwrap_or_else(|p| p.into_inner()).phase = phase;
+    }
+
+    /// Start-up is over: from now on the caller handles the flag (a signal after this is
+    /// seen by the caller's own checks: the flag stays raised).
+    pub fn disarm(self) {}
+}
+
+impl Drop for StartupGuard {
+    fn drop(&mut self) {
+        self.state.lock().unwrap_or_else(|p| p.into_inner()).armed = false;
+        // The watcher ends within its poll interval; it is not joined, so the loop starts
+        // without waiting for it.
+        drop(self.thread.take());
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -175,6 +175,11 @@ fn run_flags_and_overrides() {
         &["run", "--set", "rates.control_hz=nan"],
         &["--set: rates.control_hz: must be in [1, 1000], got NaN"],
     );
+    // Issue #17, defect 5: accepted, it grew start-up to 16 GB resident.
+    refused(
+        &["run", "--set", "rates.control_hz=1e9"],
+        &["--set: rates.control_hz: must be in [1, 1000], got 1000000000"],
+    );
 }
 
 #[test]

@@ -147,15 +147,6 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
                     ),
                 );
             }
-            for (i, a) in h.anchor.iter().enumerate() {
-                if !(a.is_finite() && a.abs() <= 3.0) {
-                    k.fail(
-                        format!("human.anchor[{i}]"),
-                        format!("must be a coordinate in [-3, 3] m, got {a}"),
-                    );
-                }
-            }
-            k.0.check("human.frame_rate_hz", h.frame_rate_hz, super::RATE_HZ);
         }
         HumanSource::Sim => {
             if h.motions.is_empty() {
@@ -166,6 +157,16 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             }
         }
     }
+    // Checked whatever the source, so a file is valid or not on its own.
+    for (i, a) in h.anchor.iter().enumerate() {
+        if !(a.is_finite() && a.abs() <= 3.0) {
+            k.fail(
+                format!("human.anchor[{i}]"),
+                format!("must be a coordinate in [-3, 3] m, got {a}"),
+            );
+        }
+    }
+    k.0.check("human.frame_rate_hz", h.frame_rate_hz, super::RATE_HZ);
     k.non_empty("human.frame", &h.frame, "");
     k.0.check(
         "human.max_clock_lead_s",
@@ -296,7 +297,13 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             ),
         );
     }
-    for (i, spec) in c.faults.inject.iter().enumerate().take(super::MAX_INJECTIONS) {
+    for (i, spec) in c
+        .faults
+        .inject
+        .iter()
+        .enumerate()
+        .take(super::MAX_INJECTIONS)
+    {
         if let Err(e) = spec.parse::<crate::drill::Injection>() {
             k.fail(format!("faults.inject[{i}]"), e.to_string());
         }

@@ -39,7 +39,7 @@ use serocs_bridge::planner_thread::PlannerThread;
 use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
 use serocs_bridge::rt::{Ticker, Trigger};
-use serocs_bridge::shutdown::{Shutdown, ShutdownReason};
+use serocs_bridge::shutdown::{Shutdown, ShutdownReason, StartupGuard};
 use serocs_control::cell::HumanObservation;
 use serocs_control::cfs::CfsPlanner;
 use serocs_control::predict::PredictorKind;
@@ -139,6 +139,10 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let _signals = shutdown
         .install_signal_handlers()
         .context("installing SIGINT/SIGTERM handlers")?;
+    // A signal during the synchronous start-up below ends the process at once (issue #17);
+    // from the loop on, the loop sees the flag.
+    let startup = StartupGuard::arm(&shutdown, "run", "loading the robot model")
+        .context("starting the start-up signal watcher")?;
 
     // The robot, the workcell and the models.
     let robot = RobotAsset::load(cfg.robot_urdf(), "robot.urdf")?;
@@ -151,6 +155,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
             .map_err(|e| anyhow::anyhow!("task.file: {}: {e}", path.display()))?;
     }
     let cell_cfg = cfg.cell_config(kind);
+    startup.phase("loading the predictor models");
     // The session checks its configuration now. The models are at hand (shipped or from a
     // file) unless a training was asked; it and the efficiency reference follow in the
     // background.
@@ -163,6 +168,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     let background =
         setup::start_background(&model, &workcell, &cell_cfg, &cfg, trained, args.quiet)?;
 
+    startup.phase("starting the controller link, LCM, ROS, the recorder and the human feed");
     let (sim, client) = setup::controller(&cfg, &workcell)?;
     let lcm = setup::lcm(&cfg, &model)?;
     // Operator commands (ROS services, LCM command channel) reach the loop through the desk.
@@ -224,6 +230,7 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         },
     );
 
+    startup.disarm();
     let cpu_before = cpu::threads();
     let mut ticker = Ticker::new(period);
     let started = ticker.start();
@@ -410,6 +417,15 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         eprintln!();
     }
     let reason = shutdown.reason().unwrap_or(ShutdownReason::Requested);
+    if let ShutdownReason::Signal(sig) = reason
+        && session.cell().is_none()
+    {
+        // The background start-up (a training, `predictor.train_at_start`) had not finished:
+        // say so plainly; the arm was held throughout (fault `starting`).
+        eprintln!(
+            "serocs run: stopped by signal {sig} during start-up (the predictor models were not ready); the arm was held"
+        );
+    }
     tracing::info!("stopping ({reason:?}): robot stop, draining queues");
     client.stop();
     let wall = started.elapsed().as_secs_f64();
