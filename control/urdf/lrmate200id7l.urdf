@@ -1,6 +1,6 @@
 <?xml version="1.0"?>
 <!--
-  FANUC LR Mate 200iD/7L, kinematic and collision model only (no meshes, no inertials).
+  FANUC LR Mate 200iD/7L, kinematic, collision and visual model (no meshes, no inertials).
 
   Transcribed from the ROS-Industrial kinematic table (ros-industrial/fanuc
   fanuc_lrmate200id_support/urdf/lrmate200id7l_macro.xacro, BSD; limits from operator's manual
@@ -12,14 +12,36 @@
   dimensions from the datasheet drawings, rounded up). serocs reads each cylinder as a capsule with
   the same radius and axis length (the hemispherical caps add `radius` at both ends, which only
   makes the model more conservative).
+
+  Visual geometry is separate and for display only (rviz's RobotModel, robot_description):
+  boxes and cylinders standing in for the upstream meshes (fanuc_lrmate200id_support/meshes), sized
+  from the public FANUC LR Mate 200iD/7L datasheet outline (J2 axis 330 mm above the mounting face,
+  440 mm J2-J3, 420 mm J3-J5, 80 mm J5 to the flange, a base of about 0.2 m square) and rounded.
+  FANUC yellow for the arm, dark grey for the base and the wrist. serocs's model loader reads the
+  <collision> elements only, so editing a <visual> never changes what the planners avoid; keep the
+  visuals after the collision element of each link.
 -->
 <robot name="fanuc_lrmate200id7l">
+  <!-- Colours of the visuals: FANUC yellow for the arm, dark grey for the base and the wrist. -->
+  <material name="fanuc_yellow"><color rgba="1.0 0.82 0.0 1.0"/></material>
+  <material name="fanuc_dark"><color rgba="0.15 0.15 0.15 1.0"/></material>
   <link name="base_link">
     <!-- J1 base casting: ~0.18 m diameter, up to the J1 turntable. -->
     <collision>
       <origin xyz="0 0 0.13" rpy="0 0 0"/>
       <geometry><cylinder radius="0.095" length="0.18"/></geometry>
     </collision>
+    <!-- Visual: mounting plate and J1 base casting, dark. -->
+    <visual>
+      <origin xyz="0 0 0.015" rpy="0 0 0"/>
+      <geometry><box size="0.20 0.20 0.03"/></geometry>
+      <material name="fanuc_dark"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.11" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.09" length="0.16"/></geometry>
+      <material name="fanuc_dark"/>
+    </visual>
   </link>
   <link name="link_1">
     <!-- J2 shoulder housing, its axis along the J2 axis (y), centred on J2. -->
@@ -27,6 +49,17 @@
       <origin xyz="0.05 0 0" rpy="1.5707963267948966 0 0"/>
       <geometry><cylinder radius="0.085" length="0.10"/></geometry>
     </collision>
+    <!-- Visual: J1 turntable and J2 shoulder housing (axis along y). -->
+    <visual>
+      <origin xyz="0 0 -0.09" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.09" length="0.10"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
+    <visual>
+      <origin xyz="0.05 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.075" length="0.19"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
   </link>
   <link name="link_2">
     <!-- Upper arm, J2 to J3 (0.44 m along z). -->
@@ -34,6 +67,17 @@
       <origin xyz="0 0 0.22" rpy="0 0 0"/>
       <geometry><cylinder radius="0.065" length="0.30"/></geometry>
     </collision>
+    <!-- Visual: upper arm, J2 to J3, with the J3 hub. -->
+    <visual>
+      <origin xyz="0 0 0.22" rpy="0 0 0"/>
+      <geometry><box size="0.08 0.10 0.40"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
+    <visual>
+      <origin xyz="0 0 0.44" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.13"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
   </link>
   <link name="link_3">
     <!-- J3 elbow casting with the J4 motor behind it, along x. -->
@@ -41,6 +85,17 @@
       <origin xyz="0.0 0 0.035" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.065" length="0.14"/></geometry>
     </collision>
+    <!-- Visual: J3 elbow casting and the J4 motor behind it. -->
+    <visual>
+      <origin xyz="0 0 0.035" rpy="0 0 0"/>
+      <geometry><box size="0.16 0.12 0.13"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
+    <visual>
+      <origin xyz="-0.115 0 0.035" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.045" length="0.09"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
   </link>
   <link name="link_4">
     <!-- Forearm tube, from the elbow to the wrist (J5 at 0.42 m along x). -->
@@ -48,6 +103,12 @@
       <origin xyz="0.23 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.05" length="0.24"/></geometry>
     </collision>
+    <!-- Visual: forearm tube to the wrist. -->
+    <visual>
+      <origin xyz="0.23 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.042" length="0.30"/></geometry>
+      <material name="fanuc_yellow"/>
+    </visual>
   </link>
   <link name="link_5">
     <!-- Wrist unit around J5, up to the flange (0.08 m along x). -->
@@ -55,6 +116,17 @@
       <origin xyz="0.02 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.045" length="0.04"/></geometry>
     </collision>
+    <!-- Visual: wrist unit, dark: J5 housing (axis along y) and the J6 neck. -->
+    <visual>
+      <origin xyz="0 0 0" rpy="1.5707963267948966 0 0"/>
+      <geometry><cylinder radius="0.042" length="0.09"/></geometry>
+      <material name="fanuc_dark"/>
+    </visual>
+    <visual>
+      <origin xyz="0.045 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.035" length="0.07"/></geometry>
+      <material name="fanuc_dark"/>
+    </visual>
   </link>
   <link name="link_6">
     <!-- J6 flange disk (ISO 9409-1-31.5-4-M5, ~0.04 m radius). -->
@@ -62,6 +134,12 @@
       <origin xyz="0.01 0 0" rpy="0 1.5707963267948966 0"/>
       <geometry><cylinder radius="0.035" length="0.02"/></geometry>
     </collision>
+    <!-- Visual: flange disk, dark. -->
+    <visual>
+      <origin xyz="0.005 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.03" length="0.01"/></geometry>
+      <material name="fanuc_dark"/>
+    </visual>
   </link>
   <link name="base"/>
   <link name="flange"/>

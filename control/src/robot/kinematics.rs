@@ -228,6 +228,28 @@ mod tests {
     }
 
     #[test]
+    fn visual_geometry_is_display_only() {
+        // The embedded URDF carries <visual> boxes and cylinders for rviz; the model must
+        // read the same capsules and kinematics with every visual removed.
+        let mut bare = String::new();
+        let mut rest = URDF;
+        let mut removed = 0;
+        while let Some(start) = rest.find("<visual>") {
+            let end = rest[start..].find("</visual>").expect("closed visual") + start;
+            bare.push_str(&rest[..start]);
+            rest = &rest[end + "</visual>".len()..];
+            removed += 1;
+        }
+        bare.push_str(rest);
+        assert!(removed >= 7, "one visual per chain link at least, found {removed}");
+        let (full, bare) = (model(), RobotModel::from_urdf_str(&bare).unwrap());
+        assert_eq!(full.capsules(), bare.capsules());
+        assert_eq!(full.limits(), bare.limits());
+        let q = JointVector::from_row_slice(&[0.3, -0.2, 0.4, 1.0, -0.7, 0.5]);
+        assert_eq!(flange(&full, &q), flange(&bare, &q));
+    }
+
+    #[test]
     fn xacro_is_rejected_clearly() {
         let xacro = r#"<?xml version="1.0"?>
 <robot xmlns:xacro="http://wiki.ros.org/xacro" name="lrmate">
