@@ -241,7 +241,10 @@ mod tests {
             removed += 1;
         }
         bare.push_str(rest);
-        assert!(removed >= 7, "one visual per chain link at least, found {removed}");
+        assert!(
+            removed >= 7,
+            "one visual per chain link at least, found {removed}"
+        );
         let (full, bare) = (model(), RobotModel::from_urdf_str(&bare).unwrap());
         assert_eq!(full.capsules(), bare.capsules());
         assert_eq!(full.limits(), bare.limits());
