@@ -121,6 +121,7 @@ impl SessionRecorder {
         let tcfg = TelemetryConfig {
             joint_names: model.joint_names().to_vec(),
             link_names: model.link_names().to_vec(),
+            body: map::BodyDrawing::of(&cfg.ssa),
             ..TelemetryConfig::default()
         };
         // The node's rule for what each record gives (new states only, diagnostics at their

@@ -13,6 +13,7 @@ use super::publisher::Publisher;
 use super::tf::{FrameTransform, TfBroadcaster, advance_stamp};
 use crate::sentinel;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serocs_control::geometry::HumanRadii;
 use serocs_control::telemetry::{RejectReason, Telemetry, fault};
 use serocs_ros1_msgs::{
     Duration, Time, diagnostic_msgs as dm, geometry_msgs as gm, sensor_msgs, std_msgs,
@@ -48,6 +49,47 @@ pub struct TelemetryConfig {
     /// Chain link names, root first (`RobotModel::link_names`): `closest_link` in
     /// `/diagnostics` is named by them (the index when the list is too short).
     pub link_names: Vec<String>,
+    /// Sizes the human markers are drawn with, the safety controller's own, so rviz shows
+    /// the body SSA keeps `d_min` from rather than a symbol of it.
+    pub body: BodyDrawing,
+}
+
+/// The sizes of the human as the safety layer models it, for the markers: the body-part radii
+/// and `d_min` of `[ssa]`, and the multiple of the prediction's standard deviation the cell
+/// adds around predicted positions ([`CellConfig::uncertainty_sigmas`]).
+///
+/// [`CellConfig::uncertainty_sigmas`]: serocs_control::cell::CellConfig::uncertainty_sigmas
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyDrawing {
+    /// Wrist sphere and forearm capsule radii, m (`ssa.radii`).
+    pub radii: HumanRadii,
+    /// Minimum separation SSA keeps from the body, m (`ssa.d_min`): the safety zone's extra
+    /// radius.
+    pub d_min: f64,
+    /// k in the predicted-wrist spheres' radius k·σ.
+    pub uncertainty_sigmas: f64,
+}
+
+impl Default for BodyDrawing {
+    fn default() -> Self {
+        let cell = serocs_control::cell::CellConfig::default();
+        Self {
+            radii: cell.ssa.radii,
+            d_min: cell.ssa.d_min,
+            uncertainty_sigmas: cell.uncertainty_sigmas,
+        }
+    }
+}
+
+impl BodyDrawing {
+    /// The drawing of `ssa` (radii and `d_min`) with the cell's default σ multiple.
+    pub fn of(ssa: &serocs_control::ssa::SsaParams) -> Self {
+        Self {
+            radii: ssa.radii,
+            d_min: ssa.d_min,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for TelemetryConfig {
@@ -65,6 +107,7 @@ impl Default for TelemetryConfig {
             plan_markers_topic: "~plan_markers".into(),
             command_topic: "~command".into(),
             link_names: Vec::new(),
+            body: BodyDrawing::default(),
         }
     }
 }
@@ -83,10 +126,6 @@ fn header(stamp: Time, frame: &str) -> std_msgs::Header {
         stamp,
         frame_id: frame.to_string(),
     }
-}
-
-fn color(r: f32, g: f32, b: f32, a: f32) -> std_msgs::ColorRGBA {
-    std_msgs::ColorRGBA { r, g, b, a }
 }
 
 fn marker(stamp: Time, frame: &str, ns: &str, id: i32, kind: u8) -> vm::Marker {
@@ -240,8 +279,100 @@ impl OutputSchedule {
     }
 }
 
-/// The human: observed wrist (red), filtered wrist (orange), elbow and forearm when tracked,
-/// and the action label as text. Empty (a DELETEALL only) until the human is tracked.
+/// The marker colour scheme (docs/ros1.md, "What rviz shows"): one hue per thing, chosen to
+/// stay apart from the FANUC yellow and dark grey of the robot model and from the red, green
+/// and blue of rviz's TF axes, so each is told apart at a glance and by a pixel count.
+pub mod palette {
+    use serocs_ros1_msgs::std_msgs::ColorRGBA;
+    /// The human's body (wrist sphere, forearm capsule): violet.
+    pub const HUMAN: ColorRGBA = ColorRGBA {
+        r: 0.75,
+        g: 0.2,
+        b: 0.85,
+        a: 0.9,
+    };
+    /// The `d_min` safety zone around the body: the human's violet, nearly transparent.
+    pub const SAFETY_ZONE: ColorRGBA = ColorRGBA {
+        r: 0.75,
+        g: 0.2,
+        b: 0.85,
+        a: 0.15,
+    };
+    /// The filtered wrist (what the predictor is fed): a small white dot inside the body.
+    pub const FILTERED: ColorRGBA = ColorRGBA {
+        r: 1.0,
+        g: 1.0,
+        b: 1.0,
+        a: 0.9,
+    };
+    /// The predicted wrist positions and the line through them: light blue, alpha falling
+    /// with lookahead (see [`super::prediction_markers`]).
+    pub const PREDICTION: ColorRGBA = ColorRGBA {
+        r: 0.2,
+        g: 0.5,
+        b: 1.0,
+        a: 0.9,
+    };
+    /// The CFS plan (flange path): green.
+    pub const PLAN: ColorRGBA = ColorRGBA {
+        r: 0.1,
+        g: 0.8,
+        b: 0.2,
+        a: 0.9,
+    };
+    /// Text labels: white.
+    pub const LABEL: ColorRGBA = ColorRGBA {
+        r: 1.0,
+        g: 1.0,
+        b: 1.0,
+        a: 1.0,
+    };
+}
+
+/// A CYLINDER marker from `a` to `b` (its z axis along `b − a`, length `|b − a|`) of radius
+/// `radius`; `None` when the points coincide (no direction to draw along).
+fn cylinder_between(
+    stamp: Time,
+    frame: &str,
+    ns: &str,
+    id: i32,
+    (a, b): (&Vector3<f64>, &Vector3<f64>),
+    radius: f64,
+    c: std_msgs::ColorRGBA,
+) -> Option<vm::Marker> {
+    let axis = b - a;
+    let length = axis.norm();
+    if !(length > 1e-6) {
+        return None;
+    }
+    // rotation_between has no answer for exactly opposite vectors: the arm pointing straight
+    // down is a half turn about x.
+    let q = UnitQuaternion::rotation_between(&Vector3::z(), &axis).unwrap_or_else(|| {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+    });
+    let mut m = marker(stamp, frame, ns, id, vm::Marker::CYLINDER);
+    m.pose.position = point(&((a + b) * 0.5));
+    m.pose.orientation = gm::Quaternion {
+        x: q.i,
+        y: q.j,
+        z: q.k,
+        w: q.w,
+    };
+    m.scale = gm::Vector3 {
+        x: 2.0 * radius,
+        y: 2.0 * radius,
+        z: length,
+    };
+    m.color = c;
+    Some(m)
+}
+
+/// The human as the safety controller sees it ([`palette`]): the wrist sphere and, when an
+/// elbow is tracked, the forearm capsule (a cylinder from elbow to wrist and a sphere at the
+/// elbow), each with the configured radius plus the stale-tracking margin; around them the
+/// `d_min` safety zone, the same shapes `d_min` larger and nearly transparent; the filtered
+/// wrist as a small dot; and the action label as text. Empty (a DELETEALL only) until the
+/// human is tracked.
 pub fn human_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::MarkerArray {
     let f = cfg.base_frame.as_str();
     let ns = "serocs_human";
@@ -250,46 +381,73 @@ pub fn human_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::M
     if !h.tracked || !finite(&h.wrist_raw) {
         return vm::MarkerArray { markers };
     }
+    let body = &cfg.body;
+    // A non-finite margin (never expected) draws the bare body rather than nothing.
+    let margin = if h.margin.is_finite() {
+        h.margin.max(0.0)
+    } else {
+        0.0
+    };
+    let wrist_r = body.radii.wrist + margin;
+    let forearm_r = body.radii.forearm + margin;
+    let zone = body.d_min.max(0.0);
+    let w = &h.wrist_raw;
+    markers.push(sphere(stamp, f, ns, 1, w, 2.0 * wrist_r, palette::HUMAN));
     markers.push(sphere(
         stamp,
         f,
         ns,
-        1,
-        &h.wrist_raw,
-        0.08,
-        color(0.9, 0.1, 0.1, 0.9),
+        6,
+        w,
+        2.0 * (wrist_r + zone),
+        palette::SAFETY_ZONE,
     ));
-    if let Some(w) = h.wrist_filtered.filter(finite) {
+    if let Some(wf) = h.wrist_filtered.filter(finite) {
+        markers.push(sphere(stamp, f, ns, 2, &wf, 0.03, palette::FILTERED));
+    }
+    if let Some(e) = h.elbow.filter(finite) {
+        markers.push(sphere(stamp, f, ns, 3, &e, 2.0 * forearm_r, palette::HUMAN));
+        markers.extend(cylinder_between(
+            stamp,
+            f,
+            ns,
+            4,
+            (&e, w),
+            forearm_r,
+            palette::HUMAN,
+        ));
         markers.push(sphere(
             stamp,
             f,
             ns,
-            2,
-            &w,
-            0.06,
-            color(1.0, 0.55, 0.0, 0.9),
+            7,
+            &e,
+            2.0 * (forearm_r + zone),
+            palette::SAFETY_ZONE,
+        ));
+        markers.extend(cylinder_between(
+            stamp,
+            f,
+            ns,
+            8,
+            (&e, w),
+            forearm_r + zone,
+            palette::SAFETY_ZONE,
         ));
     }
-    if let Some(e) = h.elbow.filter(finite) {
-        markers.push(sphere(stamp, f, ns, 3, &e, 0.07, color(0.9, 0.1, 0.1, 0.6)));
-        let mut arm = marker(stamp, f, ns, 4, vm::Marker::LINE_LIST);
-        arm.scale.x = 0.03;
-        arm.color = color(0.9, 0.1, 0.1, 0.6);
-        arm.points = vec![point(&e), point(&h.wrist_raw)];
-        markers.push(arm);
-    }
     let mut label = marker(stamp, f, ns, 5, vm::Marker::TEXT_VIEW_FACING);
-    label.pose.position = point(&(h.wrist_raw + Vector3::new(0.0, 0.0, 0.12)));
+    label.pose.position = point(&(w + Vector3::new(0.0, 0.0, wrist_r + zone + 0.05)));
     label.scale.z = 0.05;
-    label.color = color(1.0, 1.0, 1.0, 1.0);
+    label.color = palette::LABEL;
     label.text = format!("action {}", h.action);
     markers.push(label);
     vm::MarkerArray { markers }
 }
 
-/// The predicted wrist trajectory: a LINE_STRIP from the filtered wrist through every
-/// predicted step, and one SPHERE per step whose diameter is twice that step's standard
-/// deviation (at least 2 cm, so a model without uncertainty still shows its points).
+/// The predicted wrist trajectory ([`palette::PREDICTION`]): a LINE_STRIP from the filtered
+/// wrist through every predicted step, and one SPHERE per step of radius k·σ (k =
+/// [`BodyDrawing::uncertainty_sigmas`], the margin the cell adds around that step; at least
+/// 1 cm, so a model without uncertainty still shows its points), fading with lookahead.
 pub fn prediction_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::MarkerArray {
     let f = cfg.base_frame.as_str();
     let ns = "serocs_prediction";
@@ -301,30 +459,25 @@ pub fn prediction_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> 
     }
     let mut line = marker(stamp, f, ns, 0, vm::Marker::LINE_STRIP);
     line.scale.x = 0.01;
-    line.color = color(0.2, 0.4, 1.0, 0.9);
+    line.color = palette::PREDICTION;
     if let Some(w) = t.human.wrist_filtered.filter(finite) {
         line.points.push(point(&w));
     }
+    let k_sigma = cfg.body.uncertainty_sigmas;
     for (k, (at, sd)) in p.points[..n].iter().zip(&p.std_dev[..n]).enumerate() {
         if !finite(at) {
             continue;
         }
         line.points.push(point(at));
-        let diameter = if sd.is_finite() {
-            (2.0 * sd).max(0.02)
+        let radius = if sd.is_finite() && k_sigma.is_finite() {
+            (k_sigma * sd).max(0.01)
         } else {
-            0.02
+            0.01
         };
-        let fade = 1.0 - 0.6 * (k as f32) / (n as f32);
-        markers.push(sphere(
-            stamp,
-            f,
-            ns,
-            1 + k as i32,
-            at,
-            diameter,
-            color(0.2, 0.4, 1.0, 0.5 * fade),
-        ));
+        let fade = 1.0 - 0.7 * (k as f32) / (n as f32);
+        let mut c = palette::PREDICTION;
+        c.a = 0.6 * fade;
+        markers.push(sphere(stamp, f, ns, 1 + k as i32, at, 2.0 * radius, c));
     }
     if line.points.len() >= 2 {
         markers.push(line);
@@ -346,7 +499,7 @@ pub fn plan_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::Ma
     if points.len() >= 2 {
         let mut line = marker(stamp, f, ns, 0, vm::Marker::LINE_STRIP);
         line.scale.x = 0.008;
-        line.color = color(0.1, 0.8, 0.2, 0.9);
+        line.color = palette::PLAN;
         line.points = points.clone();
         markers.push(line);
     }
@@ -357,7 +510,7 @@ pub fn plan_markers(stamp: Time, cfg: &TelemetryConfig, t: &Telemetry) -> vm::Ma
             y: 0.015,
             z: 0.015,
         };
-        dots.color = color(0.1, 0.8, 0.2, 0.9);
+        dots.color = palette::PLAN;
         dots.points = points;
         markers.push(dots);
     }
@@ -744,15 +897,89 @@ mod tests {
             .map(|m| m.scale.x)
             .collect();
         assert_eq!(spheres.len(), 3);
-        for (got, want) in spheres.iter().zip([0.04, 0.08, 0.12]) {
+        // Radius k·σ with the default k = 2 and σ = 0.02, 0.04, 0.06: diameters 4σ.
+        for (got, want) in spheres.iter().zip([0.08, 0.16, 0.24]) {
             assert!((got - want).abs() < 1e-12, "{got} vs {want}");
         }
+        let alphas: Vec<f32> = m
+            .iter()
+            .filter(|m| m.type_ == i32::from(vm::Marker::SPHERE))
+            .map(|m| m.color.a)
+            .collect();
+        assert!(alphas.windows(2).all(|a| a[1] < a[0]), "fading: {alphas:?}");
         let line = m
             .iter()
             .find(|m| m.type_ == i32::from(vm::Marker::LINE_STRIP))
             .unwrap();
         assert_eq!(line.points.len(), 4, "filtered wrist + 3 steps");
         assert!(line.scale.x > 0.0 && m.iter().all(|m| m.pose.orientation.w == 1.0));
+    }
+
+    #[test]
+    fn the_human_is_drawn_as_the_body_ssa_keeps_d_min_from() {
+        let mut cfg = TelemetryConfig::default();
+        cfg.body = BodyDrawing {
+            radii: HumanRadii {
+                wrist: 0.08,
+                forearm: 0.05,
+            },
+            d_min: 0.2,
+            uncertainty_sigmas: 2.0,
+        };
+        let mut t = sample();
+        t.human.margin = 0.01;
+        // No elbow: the wrist sphere, its zone, the filtered dot and the label.
+        let m = human_markers(Time::default(), &cfg, &t).markers;
+        let by_id = |m: &[vm::Marker], id: i32| m.iter().find(|x| x.id == id).cloned().unwrap();
+        let wrist = by_id(&m, 1);
+        assert_eq!(wrist.type_, i32::from(vm::Marker::SPHERE));
+        assert!(
+            (wrist.scale.x - 2.0 * 0.09).abs() < 1e-12,
+            "{}",
+            wrist.scale.x
+        );
+        assert_eq!(wrist.color, palette::HUMAN);
+        let zone = by_id(&m, 6);
+        assert!(
+            (zone.scale.x - 2.0 * 0.29).abs() < 1e-12,
+            "{}",
+            zone.scale.x
+        );
+        assert!(zone.color.a < 0.3);
+        assert!(!m.iter().any(|x| x.type_ == i32::from(vm::Marker::CYLINDER)));
+
+        // An elbow straight below the wrist: the forearm capsule points down (the one
+        // direction rotation_between has no answer for), centred between the two.
+        t.human.elbow = Some(t.human.wrist_raw - Vector3::new(0.0, 0.0, 0.3));
+        let m = human_markers(Time::default(), &cfg, &t).markers;
+        let arm = by_id(&m, 4);
+        assert_eq!(arm.type_, i32::from(vm::Marker::CYLINDER));
+        assert!((arm.scale.z - 0.3).abs() < 1e-9 && (arm.scale.x - 0.12).abs() < 1e-12);
+        assert!(
+            (arm.pose.position.z - 0.15).abs() < 1e-9,
+            "{:?}",
+            arm.pose.position
+        );
+        let o = &arm.pose.orientation;
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
+        let axis = q * Vector3::z();
+        assert!(
+            (axis - Vector3::new(0.0, 0.0, -1.0)).norm() < 1e-9,
+            "{axis:?}"
+        );
+        assert!((by_id(&m, 8).scale.x - 2.0 * 0.26).abs() < 1e-12);
+        // An elbow at an angle: the cylinder's z axis runs from the elbow to the wrist.
+        t.human.elbow = Some(t.human.wrist_raw - Vector3::new(0.2, 0.1, 0.05));
+        let arm = by_id(&human_markers(Time::default(), &cfg, &t).markers, 4);
+        let o = &arm.pose.orientation;
+        let q = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o.w, o.x, o.y, o.z));
+        let want = Vector3::new(0.2, 0.1, 0.05).normalize();
+        assert!((q * Vector3::z() - want).norm() < 1e-9);
+        // An elbow on the wrist has no direction: no cylinder, the rest is still drawn.
+        t.human.elbow = Some(t.human.wrist_raw);
+        let m = human_markers(Time::default(), &cfg, &t).markers;
+        assert!(!m.iter().any(|x| x.type_ == i32::from(vm::Marker::CYLINDER)));
+        assert!(m.iter().any(|x| x.id == 3));
     }
 
     #[test]

@@ -252,6 +252,7 @@ pub(super) fn ros(
     let settings = cfg.ros_settings(ros_args, |k| std::env::var(k).ok())?;
     let mut bc = Ros1BridgeConfig::new(settings.node);
     bc.telemetry.joint_names = model.joint_names().to_vec();
+    bc.telemetry.body = serocs_bridge::ros1::telemetry::BodyDrawing::of(&cfg.ssa);
     bc.link_frames = serocs_bridge::ros1::robot_frames::link_frames(model);
     bc.static_frames = serocs_bridge::ros1::robot_frames::fixed_frames(model);
     bc.robot_description = Some(robot_description.to_string());
