@@ -5,6 +5,8 @@
 
 use std::path::PathBuf;
 
+pub mod xwd;
+
 /// Where a real peer executable is, or `None` when it is missing and the test may skip.
 ///
 /// `what` is the executable's path or name on `PATH`. Panics when the peer is missing and

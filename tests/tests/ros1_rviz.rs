@@ -1,48 +1,133 @@
-//! Smoke test of `docs/rviz/serocs.rviz` in stock rviz 1.14 under Xvfb: rviz loads the config,
-//! subscribes to every serocs display topic (as `rostopic info` reports) and stays up while
-//! serocs publishes. Pixels are not checked: without a window manager rviz 1.14 ignores the
-//! config's window geometry and its render panel is squeezed to nothing by the dock.
+//! Stock rviz 1.14 draws the robot and the human from `serocs run` with the shipped
+//! `docs/rviz/serocs.rviz` (issue #14): rviz under Xvfb, its screen read from the framebuffer
+//! file Xvfb keeps (`-fbdir`, XWD format, decoded by `serocs_tests::xwd`), and checked for
+//! - a 3D view of a real size (the columns and rows mostly of rviz's background colour span at
+//!   least 40 % of the screen each way: a dock that squeezes the view to nothing fails);
+//! - FANUC yellow covering at least [`MIN_ROBOT_FRACTION`] of that view: the RobotModel display
+//!   drew the URDF's visual geometry from `robot_description` and the link frames on `/tf`;
+//! - the human's violet ([`palette::HUMAN`]) covering at least [`MIN_HUMAN_PIXELS`]: the human
+//!   markers arrived and were drawn;
+//! - rviz subscribed to every serocs display topic (as `rostopic info` reports).
+//!
+//! Without visuals in the URDF (before issue #14) there is no yellow; with the old layout's
+//! Time panel in the left dock there is no 3D view. The last screen is kept in the test's
+//! temporary folder and its path printed when the check fails.
 
 mod ros1_support;
 
 use ros1_support::*;
-use serocs_bridge::ros1::Value;
-use serocs_bridge::ros1::telemetry::{TelemetryConfig, TelemetryPublisher};
-use serocs_bridge::ros1::tf::{FrameTransform, Isometry3, Translation3, UnitQuaternion, Vector3};
-use serocs_control::telemetry::Telemetry;
-use std::process::Stdio;
+use serocs_bridge::ros1::telemetry::palette;
+use serocs_tests::{drain, serocs_binary, workspace_root, xwd};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-const URDF: &str = r#"<robot name="smoke">
-  <link name="base_link"><visual><geometry><cylinder radius="0.08" length="0.33"/></geometry></visual></link>
-  <link name="link_1"><visual><geometry><box size="0.4 0.06 0.06"/></geometry></visual></link>
-  <link name="tool0"/>
-  <joint name="joint_1" type="revolute"><parent link="base_link"/><child link="link_1"/>
-    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="joint_2" type="revolute"><parent link="link_1"/><child link="tool0"/>
-    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-</robot>"#;
+/// Part of the 3D view the arm must cover. With the shipped camera the arm covers about 2.3 %
+/// of the view (1200×900 screen); 1 % leaves room for the poses of the fetching task, and an
+/// arm without visuals gives no yellow at all.
+const MIN_ROBOT_FRACTION: f64 = 0.01;
+/// Pixels of the human's colour that must show: its wrist sphere alone is about 5000.
+const MIN_HUMAN_PIXELS: usize = 500;
+/// The Xvfb screen, the size the issue found the layout broken at.
+const SCREEN: (usize, usize) = (1200, 900);
+/// rviz's background (`Background Color: 48; 48; 48` in the shipped config).
+const BACKGROUND: [u8; 3] = [48, 48, 48];
 
-fn telemetry() -> Telemetry {
-    let mut t = Telemetry::empty("lr");
-    t.human.tracked = true;
-    t.human.wrist_raw = Vector3::new(0.8, -0.1, 0.3);
-    t.human.wrist_filtered = Some(Vector3::new(0.78, -0.1, 0.3));
-    t.prediction.valid = true;
-    t.prediction.horizon = 8;
-    for k in 0..8 {
-        t.prediction.points[k] = Vector3::new(0.75 - 0.03 * k as f64, -0.1 + 0.02 * k as f64, 0.3);
-        t.prediction.std_dev[k] = 0.01 * (k + 1) as f64;
+/// Kills the child on drop (a failed assertion must not leave a process running).
+struct Reaper(Child);
+
+impl Drop for Reaper {
+    fn drop(&mut self) {
+        terminate(&mut self.0);
     }
-    t.plan.len = 20;
-    for k in 0..20 {
-        t.plan.flange[k] = Vector3::new(0.5, -0.38 + 0.04 * k as f64, 0.2);
+}
+
+/// FANUC yellow under rviz's lighting: red bright, green 0.55–0.95 of red, little blue.
+/// Shading scales the channels together, so the ratios hold across the lit and dark sides.
+fn is_robot_yellow([r, g, b]: [u8; 3]) -> bool {
+    let (r, g, b) = (f64::from(r), f64::from(g), f64::from(b));
+    r >= 90.0 && g >= 0.55 * r && g <= 0.95 * r && b <= 0.35 * r
+}
+
+/// The human's violet: red and blue both well above green (no TF axis, grid, robot or
+/// prediction colour is).
+fn is_human([r, g, b]: [u8; 3]) -> bool {
+    let want = palette::HUMAN;
+    debug_assert!(want.r > 2.0 * want.g && want.b > 2.0 * want.g);
+    let (r, g, b) = (u32::from(r), u32::from(g), u32::from(b));
+    r >= 70 && b >= 70 && 2 * g <= r.min(b)
+}
+
+/// What one screen shows.
+#[derive(Debug, Default)]
+struct Seen {
+    /// Bounding box of the background colour: the 3D view, (x0, y0, x1, y1) exclusive.
+    view: Option<(usize, usize, usize, usize)>,
+    robot_pixels: usize,
+    human_pixels: usize,
+}
+
+impl Seen {
+    fn view_size(&self) -> (usize, usize) {
+        self.view
+            .map_or((0, 0), |(x0, y0, x1, y1)| (x1 - x0, y1 - y0))
     }
-    t
+
+    fn robot_fraction(&self) -> f64 {
+        let (w, h) = self.view_size();
+        if w * h == 0 {
+            return 0.0;
+        }
+        self.robot_pixels as f64 / (w * h) as f64
+    }
+
+    fn view_is_large(&self) -> bool {
+        let (w, h) = self.view_size();
+        w * 10 >= SCREEN.0 * 4 && h * 10 >= SCREEN.1 * 4
+    }
+
+    fn passes(&self) -> bool {
+        self.view_is_large()
+            && self.robot_fraction() >= MIN_ROBOT_FRACTION
+            && self.human_pixels >= MIN_HUMAN_PIXELS
+    }
+}
+
+/// Finds the 3D view as the columns and rows that are at least a fifth background colour (a
+/// few background-grey pixels in the panels' icons do not count), then counts the robot's and
+/// the human's pixels inside it.
+fn look(img: &xwd::Image) -> Seen {
+    let mut seen = Seen::default();
+    let (mut per_col, mut per_row) = (vec![0usize; img.width], vec![0usize; img.height]);
+    for y in 0..img.height {
+        for x in 0..img.width {
+            if img.at(x, y) == BACKGROUND {
+                per_col[x] += 1;
+                per_row[y] += 1;
+            }
+        }
+    }
+    let span = |counts: &[usize], across: usize| {
+        let mut hits = (0..counts.len()).filter(|&i| counts[i] * 5 >= across);
+        let first = hits.next()?;
+        Some((first, hits.last().unwrap_or(first) + 1))
+    };
+    let (Some((x0, x1)), Some((y0, y1))) = (span(&per_col, img.height), span(&per_row, img.width))
+    else {
+        return seen;
+    };
+    seen.view = Some((x0, y0, x1, y1));
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = img.at(x, y);
+            seen.robot_pixels += usize::from(is_robot_yellow(p));
+            seen.human_pixels += usize::from(is_human(p));
+        }
+    }
+    seen
 }
 
 #[test]
-fn stock_rviz_opens_the_serocs_config() {
+fn stock_rviz_draws_the_robot_and_the_human_from_serocs_run() {
     let Some(rviz) = serocs_tests::require_peer("/usr/bin/rviz") else {
         return;
     };
@@ -52,71 +137,77 @@ fn stock_rviz_opens_the_serocs_config() {
     let Some(master) = Master::start() else {
         return;
     };
-    let node = master.node("serocs_rviz");
-    node.set_param_if_absent("/robot_description", Value::str(URDF))
-        .unwrap();
-    let mut telemetry_pub = TelemetryPublisher::new(
-        &node,
-        TelemetryConfig::default(),
-        &[],
-        std::time::Duration::from_millis(500),
-    )
-    .unwrap();
-    wait_registered(&node);
-    let node = std::sync::Arc::new(node);
-    let n2 = node.clone();
-    let _t = Ticker::start(Duration::from_millis(33), move |i| {
-        let links = [
-            FrameTransform::new(
-                "base_link",
-                "link_1",
-                Isometry3::translation(0.0, 0.0, 0.33),
-            ),
-            FrameTransform::new(
-                "link_1",
-                "tool0",
-                Isometry3::from_parts(
-                    Translation3::new(0.4, 0.0, 0.0),
-                    UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.01 * f64::from(i % 100)),
-                ),
-            ),
-        ];
-        let mut t = telemetry();
-        // A new controller state each time, so the robot's link frames go out each time.
-        t.robot.state_seq = u64::from(i) + 1;
-        t.t = 0.033 * f64::from(i);
-        telemetry_pub.publish(n2.now(), &t, &links, true);
-    });
+    let serocs = serocs_binary();
+    let mut run = Command::new(&serocs);
+    run.current_dir(workspace_root())
+        .args(["run", "--duration", "120", "--quiet"])
+        .args(["--set", "lcm.enabled=false"])
+        .args(["--set", &format!("ros.master_uri={}", master.uri())])
+        .env("ROS_MASTER_URI", master.uri())
+        .env("ROS_IP", "127.0.0.1")
+        .env("ROS_HOME", master.home.path())
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let mut session = Reaper(run.spawn().expect("serocs starts"));
+    let (_out, err) = (
+        drain(session.0.stdout.take()),
+        drain(session.0.stderr.take()),
+    );
 
+    let fb = tempfile::tempdir().unwrap();
     let display = (0..50)
         .map(|k| 90 + (std::process::id() as usize + k) % 400)
         .find(|d| !std::path::Path::new(&format!("/tmp/.X{d}-lock")).exists())
         .expect("a free X display");
     let display = format!(":{display}");
-    let mut x = std::process::Command::new(xvfb);
+    let screen = format!("{}x{}x24", SCREEN.0, SCREEN.1);
+    let mut x = Command::new(xvfb);
     x.args([
         display.as_str(),
         "-screen",
         "0",
-        "1280x1024x24",
+        &screen,
         "-nolisten",
         "tcp",
     ])
+    .arg("-fbdir")
+    .arg(fb.path())
     .stdout(Stdio::null())
     .stderr(Stdio::null());
-    let mut xserver = x.spawn().unwrap();
-    std::thread::sleep(Duration::from_secs(1));
-    let config = serocs_tests::workspace_root().join("docs/rviz/serocs.rviz");
+    let _xserver = Reaper(x.spawn().unwrap());
+    let shot = fb.path().join("Xvfb_screen0");
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while !shot.exists() && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(shot.exists(), "Xvfb wrote no framebuffer file {shot:?}");
+
+    let config = workspace_root().join("docs/rviz/serocs.rviz");
     let mut r = master.command(rviz.to_str().unwrap());
     r.args(["-d", config.to_str().unwrap()])
         .env("DISPLAY", &display)
         .env("LIBGL_ALWAYS_SOFTWARE", "1")
         .stdout(Stdio::null())
         .stderr(Stdio::null());
-    let mut viewer = r.spawn().unwrap();
+    let mut viewer = Reaper(r.spawn().unwrap());
 
-    // rviz subscribes to every display topic of the config.
+    // Bounded wait until rviz has drawn the arm and the human; the last look is the verdict.
     let deadline = Instant::now() + Duration::from_secs(60);
+    let mut seen = Seen::default();
+    let mut last = Vec::new();
+    while Instant::now() < deadline {
+        std::thread::sleep(Duration::from_secs(1));
+        if let Ok(bytes) = std::fs::read(&shot) {
+            seen = look(&xwd::decode(&bytes).expect("Xvfb's screen decodes"));
+            last = bytes;
+        }
+        if seen.passes() || viewer.0.try_wait().unwrap().is_some() {
+            break;
+        }
+    }
+    let alive = viewer.0.try_wait().unwrap().is_none();
     let topics = [
         "/serocs/human_markers",
         "/serocs/prediction_markers",
@@ -124,20 +215,47 @@ fn stock_rviz_opens_the_serocs_config() {
         "/tf",
         "/tf_static",
     ];
-    let mut missing: Vec<&str> = topics.to_vec();
-    while !missing.is_empty() && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(500));
-        missing.retain(|t| {
+    let missing: Vec<&str> = topics
+        .into_iter()
+        .filter(|t| {
             !master
                 .run("/usr/bin/rostopic", &["info", t], Duration::from_secs(10))
                 .contains("/rviz")
-        });
+        })
+        .collect();
+    let serocs_alive = session.0.try_wait().unwrap().is_none();
+    drop(viewer);
+    drop(session);
+    let err = err.join().unwrap_or_default();
+    let err_tail: String = {
+        let lines: Vec<&str> = err.lines().collect();
+        lines[lines.len().saturating_sub(10)..].join("\n")
+    };
+    let kept = std::env::temp_dir().join(format!("serocs_rviz_{}.xwd", std::process::id()));
+    if !seen.passes() {
+        let _ = std::fs::write(&kept, &last);
     }
-    // Let it run a few more seconds with everything flowing.
-    std::thread::sleep(Duration::from_secs(3));
-    let alive = viewer.try_wait().unwrap().is_none();
-    terminate(&mut viewer);
-    terminate(&mut xserver);
+    let why = || format!("{seen:?}, last screen in {kept:?}; serocs stderr:\n{err_tail}");
+    assert!(alive, "rviz exited; {}", why());
+    assert!(serocs_alive, "serocs run exited early; {}", why());
+    assert!(
+        seen.view_is_large(),
+        "the 3D view is {:?} px, less than 40 % of the {SCREEN:?} screen each way; {}",
+        seen.view_size(),
+        why()
+    );
+    assert!(
+        seen.robot_fraction() >= MIN_ROBOT_FRACTION,
+        "FANUC yellow covers {:.2} % of the 3D view, want ≥ {} %: rviz drew no arm; {}",
+        100.0 * seen.robot_fraction(),
+        100.0 * MIN_ROBOT_FRACTION,
+        why()
+    );
+    assert!(
+        seen.human_pixels >= MIN_HUMAN_PIXELS,
+        "{} pixels of the human's colour, want ≥ {MIN_HUMAN_PIXELS}; {}",
+        seen.human_pixels,
+        why()
+    );
     assert!(missing.is_empty(), "rviz did not subscribe to {missing:?}");
-    assert!(alive, "rviz exited");
 }
