@@ -18,8 +18,8 @@
   from the public FANUC LR Mate 200iD/7L datasheet outline (J2 axis 330 mm above the mounting face,
   440 mm J2-J3, 420 mm J3-J5, 80 mm J5 to the flange, a base of about 0.2 m square) and rounded.
   FANUC yellow for the arm, dark grey for the base and the wrist. serocs's model loader reads the
-  <collision> elements only, so editing a <visual> never changes what the planners avoid; keep the
-  visuals after the collision element of each link.
+  collision elements only, so editing a visual element never changes what the planners avoid;
+  keep the visuals after the collision element of each link.
 -->
 <robot name="fanuc_lrmate200id7l">
   <!-- Colours of the visuals: FANUC yellow for the arm, dark grey for the base and the wrist. -->

@@ -231,8 +231,10 @@ mod tests {
     fn visual_geometry_is_display_only() {
         // The embedded URDF carries <visual> boxes and cylinders for rviz; the model must
         // read the same capsules and kinematics with every visual removed.
-        let mut bare = String::new();
-        let mut rest = URDF;
+        // Elements only, from the <robot> tag on (the header comment may name them).
+        let body = URDF.find("<robot").expect("a robot element");
+        let mut bare = URDF[..body].to_string();
+        let mut rest = &URDF[body..];
         let mut removed = 0;
         while let Some(start) = rest.find("<visual>") {
             let end = rest[start..].find("</visual>").expect("closed visual") + start;
