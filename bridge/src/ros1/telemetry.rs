@@ -342,7 +342,7 @@ fn cylinder_between(
 ) -> Option<vm::Marker> {
     let axis = b - a;
     let length = axis.norm();
-    if !(length > 1e-6) {
+    if !length.is_finite() || length <= 1e-6 {
         return None;
     }
     // rotation_between has no answer for exactly opposite vectors: the arm pointing straight
@@ -948,15 +948,15 @@ mod tests {
         assert!(zone.color.a < 0.3);
         assert!(!m.iter().any(|x| x.type_ == i32::from(vm::Marker::CYLINDER)));
 
-        // An elbow straight below the wrist: the forearm capsule points down (the one
-        // direction rotation_between has no answer for), centred between the two.
-        t.human.elbow = Some(t.human.wrist_raw - Vector3::new(0.0, 0.0, 0.3));
+        // An elbow straight above the wrist (a hand hanging down): the forearm capsule points
+        // down, the one direction rotation_between has no answer for, centred between the two.
+        t.human.elbow = Some(t.human.wrist_raw + Vector3::new(0.0, 0.0, 0.3));
         let m = human_markers(Time::default(), &cfg, &t).markers;
         let arm = by_id(&m, 4);
         assert_eq!(arm.type_, i32::from(vm::Marker::CYLINDER));
         assert!((arm.scale.z - 0.3).abs() < 1e-9 && (arm.scale.x - 0.12).abs() < 1e-12);
         assert!(
-            (arm.pose.position.z - 0.15).abs() < 1e-9,
+            (arm.pose.position.z - 0.45).abs() < 1e-9,
             "{:?}",
             arm.pose.position
         );
