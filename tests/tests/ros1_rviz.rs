@@ -168,7 +168,7 @@ fn stock_rviz_draws_the_robot_and_the_human_from_serocs_run() {
         display.as_str(),
         "-screen",
         "0",
-        &screen,
+        screen.as_str(),
         "-nolisten",
         "tcp",
     ])
