@@ -279,7 +279,7 @@ impl OutputSchedule {
     }
 }
 
-/// The marker colour scheme (docs/ros1.md, "What rviz shows"): one hue per thing, chosen to
+/// The marker colour scheme (docs/ros1.md, section "rviz"): one hue per thing, chosen to
 /// stay apart from the FANUC yellow and dark grey of the robot model and from the red, green
 /// and blue of rviz's TF axes, so each is told apart at a glance and by a pixel count.
 pub mod palette {
@@ -903,7 +903,9 @@ mod tests {
         }
         let alphas: Vec<f32> = m
             .iter()
-            .filter(|m| m.type_ == i32::from(vm::Marker::SPHERE))
+            .filter(|m| {
+                m.type_ == i32::from(vm::Marker::SPHERE) && m.action == i32::from(vm::Marker::ADD)
+            })
             .map(|m| m.color.a)
             .collect();
         assert!(alphas.windows(2).all(|a| a[1] < a[0]), "fading: {alphas:?}");
