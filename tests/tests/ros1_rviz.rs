@@ -98,9 +98,9 @@ impl Seen {
 fn look(img: &xwd::Image) -> Seen {
     let mut seen = Seen::default();
     let (mut per_col, mut per_row) = (vec![0usize; img.width], vec![0usize; img.height]);
-    for y in 0..img.height {
-        for x in 0..img.width {
-            if img.at(x, y) == BACKGROUND {
+    for (y, row) in img.pixels.chunks_exact(img.width).enumerate() {
+        for (x, p) in row.iter().enumerate() {
+            if *p == BACKGROUND {
                 per_col[x] += 1;
                 per_row[y] += 1;
             }
@@ -109,7 +109,7 @@ fn look(img: &xwd::Image) -> Seen {
     let span = |counts: &[usize], across: usize| {
         let mut hits = (0..counts.len()).filter(|&i| counts[i] * 5 >= across);
         let first = hits.next()?;
-        Some((first, hits.last().unwrap_or(first) + 1))
+        Some((first, hits.next_back().unwrap_or(first) + 1))
     };
     let (Some((x0, x1)), Some((y0, y1))) = (span(&per_col, img.height), span(&per_row, img.width))
     else {
