@@ -156,7 +156,7 @@ impl Cell {
         let v_h = self.cfg.human_max_speed;
         let gap = d - v_h * (t - obs.t_capture).max(0.0);
         let allowed = gap / (STALE_STOP_TIME + dt) - v_h;
-        if !(allowed > 0.0) {
+        if allowed.is_nan() || allowed <= 0.0 {
             return 0.0;
         }
         let v_r = self.poses.surface_speed_bound(u);
