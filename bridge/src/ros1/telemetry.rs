@@ -919,14 +919,16 @@ mod tests {
 
     #[test]
     fn the_human_is_drawn_as_the_body_ssa_keeps_d_min_from() {
-        let mut cfg = TelemetryConfig::default();
-        cfg.body = BodyDrawing {
-            radii: HumanRadii {
-                wrist: 0.08,
-                forearm: 0.05,
+        let cfg = TelemetryConfig {
+            body: BodyDrawing {
+                radii: HumanRadii {
+                    wrist: 0.08,
+                    forearm: 0.05,
+                },
+                d_min: 0.2,
+                uncertainty_sigmas: 2.0,
             },
-            d_min: 0.2,
-            uncertainty_sigmas: 2.0,
+            ..TelemetryConfig::default()
         };
         let mut t = sample();
         t.human.margin = 0.01;
