@@ -30,6 +30,8 @@
 //! - [`replan`]: CFS replans handed out of the tick and back, for planning off the real-time thread.
 //! - [`study`]: one trial of the closed-loop study in simulation.
 //! - [`telemetry`]: the fixed-size record the cell returns each tick, for every publisher.
+//! - [`trajectory`]: external joint trajectories (the lab's planner) as the nominal motion,
+//!   followed in time under the safety controller.
 //! - [`params`]: the key-path errors and numeric ranges every parameter struct validates with.
 
 pub mod cell;
@@ -48,4 +50,5 @@ pub mod ssa;
 pub mod study;
 pub mod task;
 pub mod telemetry;
+pub mod trajectory;
 pub mod workcell;

@@ -54,6 +54,9 @@ pub struct Telemetry {
     /// (`Session::set_unix_origin_ns`), so publishers can give Unix (ROS, LCM) times; 0 when
     /// the session runs in virtual time (the study), whose times then start at the epoch.
     pub unix_origin_ns: i64,
+    /// The external trajectory being followed, when the session follows the lab's
+    /// trajectories instead of its task (`crate::trajectory`); id 0 otherwise.
+    pub trajectory: crate::trajectory::TrajectoryTelemetry,
 }
 
 /// The human as the cell sees it.
@@ -548,6 +551,7 @@ impl Telemetry {
             link: LinkTelemetry::default(),
             record: 0,
             unix_origin_ns: 0,
+            trajectory: crate::trajectory::TrajectoryTelemetry::default(),
         }
     }
 

@@ -136,3 +136,63 @@ fn service_md5sums_and_definitions_match_the_genpy_table() {
     };
     assert_eq!(reply.to_bytes(), [1, 2, 0, 0, 0, b'o', b'k']);
 }
+
+/// The action interface of ROS-Industrial's `joint_trajectory_action` (control_msgs 1.5, as
+/// Noetic ships it, and the genaction expansion), the trajectory types it carries and the
+/// actionlib status types: md5sums as genmsg computes them from the same definitions (the
+/// trajectory_msgs and actionlib_msgs ones also match Debian's installed genpy classes).
+#[test]
+fn action_md5sums_match_genmsg() {
+    use serocs_ros1_msgs::{actionlib_msgs, control_msgs, trajectory_msgs};
+    check::<trajectory_msgs::JointTrajectory>(
+        "trajectory_msgs/JointTrajectory",
+        "65b4f94a94d1ed67169da35a02f33d3f",
+    );
+    check::<trajectory_msgs::JointTrajectoryPoint>(
+        "trajectory_msgs/JointTrajectoryPoint",
+        "f3cd1e1c4d320c79d6985c904ae5dcd3",
+    );
+    check::<actionlib_msgs::GoalID>("actionlib_msgs/GoalID", "302881f31927c1df708a2dbab0e80ee8");
+    check::<actionlib_msgs::GoalStatus>(
+        "actionlib_msgs/GoalStatus",
+        "d388f9b87b3c471f784434d671988d4a",
+    );
+    check::<actionlib_msgs::GoalStatusArray>(
+        "actionlib_msgs/GoalStatusArray",
+        "8b2b82f13216d0a8ea88bd3af735e619",
+    );
+    check::<control_msgs::JointTolerance>(
+        "control_msgs/JointTolerance",
+        "f544fe9c16cf04547e135dd6063ff5be",
+    );
+    check::<control_msgs::FollowJointTrajectoryAction>(
+        "control_msgs/FollowJointTrajectoryAction",
+        "bc4f9b743838566551c0390c65f1a248",
+    );
+    check::<control_msgs::FollowJointTrajectoryGoal>(
+        "control_msgs/FollowJointTrajectoryGoal",
+        "69636787b6ecbde4d61d711979bc7ecb",
+    );
+    check::<control_msgs::FollowJointTrajectoryResult>(
+        "control_msgs/FollowJointTrajectoryResult",
+        "493383b18409bfb604b4e26c676401d2",
+    );
+    check::<control_msgs::FollowJointTrajectoryFeedback>(
+        "control_msgs/FollowJointTrajectoryFeedback",
+        "10817c60c2486ef6b33e97dcd87f4474",
+    );
+    check::<control_msgs::FollowJointTrajectoryActionGoal>(
+        "control_msgs/FollowJointTrajectoryActionGoal",
+        "cff5c1d533bf2f82dd0138d57f4304bb",
+    );
+    check::<control_msgs::FollowJointTrajectoryActionResult>(
+        "control_msgs/FollowJointTrajectoryActionResult",
+        "c4fb3b000dc9da4fd99699380efcc5d9",
+    );
+    check::<control_msgs::FollowJointTrajectoryActionFeedback>(
+        "control_msgs/FollowJointTrajectoryActionFeedback",
+        "d8920dc4eae9fc107e00999cce4be641",
+    );
+    assert_eq!(control_msgs::FollowJointTrajectoryResult::INVALID_JOINTS, -2);
+    assert_eq!(actionlib_msgs::GoalStatus::RECALLED, 8);
+}

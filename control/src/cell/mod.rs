@@ -54,6 +54,7 @@ use crate::robot::{DOF, JointVector, LinkPoses, RobotModel};
 use crate::ssa::{SafetyController, SsaParamError};
 use crate::task::{SETTLE_SPEED, TaskProgress};
 use crate::telemetry::{LinkTelemetry, Telemetry, TimingTelemetry, fault};
+use crate::trajectory::{FollowParams, Trajectory, TrajectoryFollower};
 use crate::workcell::{Waypoint, Workcell};
 
 mod config;
@@ -208,6 +209,8 @@ pub struct Cell {
     cold_request: bool,
     stale_replies: u64,
     reply_taken: bool,
+    /// The lab's trajectories instead of the task ([`Cell::follow_external`]).
+    external: Option<TrajectoryFollower>,
 }
 
 impl Cell {
@@ -256,6 +259,7 @@ impl Cell {
             cold_request: true,
             stale_replies: 0,
             reply_taken: false,
+            external: None,
             model,
             cfg,
         })
@@ -372,6 +376,43 @@ impl Cell {
         self.telemetry.robot.state_received_at = earlier.robot.state_received_at;
     }
 
+    /// From now on the cell follows external trajectories ([`crate::trajectory`]) instead of
+    /// its task: it holds where control starts until [`start_trajectory`](Self::start_trajectory),
+    /// follows each trajectory in time under the safety controller, and holds after it. The
+    /// CFS planner is not used in this mode (no replans are requested). Allocates the
+    /// follower's point buffer: call before the first tick.
+    pub fn follow_external(&mut self, params: FollowParams) {
+        self.external = Some(TrajectoryFollower::new(params));
+    }
+
+    /// The trajectory follower, when the cell follows external trajectories.
+    pub fn follower(&self) -> Option<&TrajectoryFollower> {
+        self.external.as_ref()
+    }
+
+    /// Starts `trajectory` under the driver's `id`, preempting the one in progress. Returns
+    /// false (and does nothing) when the cell does not follow external trajectories. Copies
+    /// the points; does not allocate.
+    pub fn start_trajectory(&mut self, id: u64, trajectory: &Trajectory) -> bool {
+        let Some(f) = self.external.as_mut() else {
+            return false;
+        };
+        f.start(id, trajectory);
+        true
+    }
+
+    /// Cancels the trajectory in progress: the arm holds at the setpoint of the last tick
+    /// (where the controller is already going: no jump), or where it was measured when the
+    /// cell was holding anyway.
+    pub fn cancel_trajectory(&mut self) {
+        let at = self
+            .setpoint
+            .unwrap_or_else(|| JointVector::from(self.telemetry.robot.q));
+        if let Some(f) = self.external.as_mut() {
+            f.cancel(at);
+        }
+    }
+
     /// Plan replies dropped as stale by [`accept_plan`](Self::accept_plan).
     pub fn stale_plan_replies(&self) -> u64 {
         self.stale_replies
@@ -474,6 +515,9 @@ impl Cell {
             self.controlling = false;
             self.setpoint = None;
             let q = input.robot.map(|s| s.q).unwrap_or_else(JointVector::zeros);
+            if let Some(f) = self.external.as_mut() {
+                f.step_held(t, &q);
+            }
             return self.finish(
                 t,
                 faults,
@@ -500,14 +544,17 @@ impl Cell {
             }
         }
 
-        // Task progress.
-        self.task.update(
-            t,
-            &state.q,
-            &state.qd,
-            self.cfg.goal_tolerance,
-            SETTLE_SPEED,
-        );
+        // Task progress (external trajectories have their own, below).
+        let external = self.external.is_some();
+        if !external {
+            self.task.update(
+                t,
+                &state.q,
+                &state.qd,
+                self.cfg.goal_tolerance,
+                SETTLE_SPEED,
+            );
+        }
         let goal = self.task.goal().q;
 
         // 3. T3 long term: replan on a new goal or a close human.
@@ -516,8 +563,9 @@ impl Cell {
         // A plan that ran out short of its goal is replanned, else the arm would wait there.
         let spent =
             t >= self.cfs.current().end_time() && (q - goal).amax() > self.cfg.goal_tolerance;
-        let replan_now = self.trigger.should_replan(t, &goal, last_min)
-            || (spent && self.trigger.should_retry_spent_plan(t));
+        let replan_now = !external
+            && (self.trigger.should_replan(t, &goal, last_min)
+                || (spent && self.trigger.should_retry_spent_plan(t)));
         if replan_now && !self.cfg.plan_in_tick {
             // Planned elsewhere: the plan in force is tracked until the reply comes.
             self.requests_issued += 1;
@@ -545,7 +593,13 @@ impl Cell {
         }
 
         // 4. T3 short term: track the plan, project onto the safe set.
-        let (q_ref, qd_ref) = self.cfs.current().sample(t + dt_nominal);
+        let (q_ref, qd_ref) = match self.external.as_mut() {
+            Some(f) => {
+                let close = last_min < self.cfg.replan_distance || self.in_protective_stop;
+                f.step(t, &q, &state.qd, close)
+            }
+            None => self.cfs.current().sample(t + dt_nominal),
+        };
         let u_ref = qd_ref + (q_ref - q) * self.cfg.tracking_gain;
         self.ssa.set_velocity(&state.qd);
         let ssa = self.ssa.project(&q, &u_ref, &humans[..n_humans], dt);

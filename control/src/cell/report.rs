@@ -20,6 +20,9 @@ impl Cell {
         hold: bool,
         state_age: Option<f64>,
     ) -> CellCommand {
+        if let Some(f) = &self.external {
+            self.telemetry.trajectory = *f.telemetry();
+        }
         self.model.forward_kinematics(&q, &mut self.poses);
         let flange = self
             .model

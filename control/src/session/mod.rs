@@ -44,6 +44,7 @@ use crate::predict::TrainedModels;
 use crate::replan::{PlanReply, PlanRequest};
 use crate::robot::{JointVector, LinkPoses, RobotModel};
 use crate::telemetry::{LinkFaultKind, Telemetry, TimingTelemetry, fault};
+use crate::trajectory::{FollowParams, Trajectory};
 use crate::workcell::Workcell;
 
 pub use link::{
@@ -253,6 +254,8 @@ pub struct Session {
     records: u64,
     /// Unix time of session time 0, ns ([`Telemetry::unix_origin_ns`]).
     unix_origin_ns: i64,
+    /// Follow external trajectories with these parameters ([`Session::follow_external`]).
+    external: Option<FollowParams>,
 }
 
 impl Session {
@@ -307,6 +310,7 @@ impl Session {
             event_ticks: 0,
             records: 0,
             unix_origin_ns: 0,
+            external: None,
         }
     }
 
@@ -326,6 +330,9 @@ impl Session {
         match Cell::new(self.model.clone(), &w.workcell, models, w.config.clone()) {
             Ok(mut cell) => {
                 cell.carry_over(&self.idle_telemetry);
+                if let Some(params) = self.external {
+                    cell.follow_external(params);
+                }
                 self.cell = Some(cell);
                 Ok(())
             }
@@ -333,6 +340,38 @@ impl Session {
                 self.waiting = Some(w);
                 Err(e)
             }
+        }
+    }
+
+    /// The session follows the lab's trajectories instead of its task
+    /// ([`Cell::follow_external`]), now or once its models are installed. Allocates the
+    /// follower: call before the first tick.
+    pub fn follow_external(&mut self, params: FollowParams) {
+        self.external = Some(params);
+        if let Some(cell) = self.cell.as_mut() {
+            cell.follow_external(params);
+        }
+    }
+
+    /// Starts an external trajectory under the driver's `id` from the next tick, preempting
+    /// the one in progress. Returns false when it cannot be taken yet (the models are not
+    /// installed) or the session does not follow external trajectories; the driver keeps it
+    /// and offers it again. Does not allocate.
+    pub fn start_trajectory(&mut self, id: u64, trajectory: &Trajectory) -> bool {
+        self.cell
+            .as_mut()
+            .is_some_and(|c| c.start_trajectory(id, trajectory))
+    }
+
+    /// Cancels the external trajectory in progress: the arm holds without a jump
+    /// ([`Cell::cancel_trajectory`]). Returns false when there is no cell yet.
+    pub fn cancel_trajectory(&mut self) -> bool {
+        match self.cell.as_mut() {
+            Some(c) => {
+                c.cancel_trajectory();
+                true
+            }
+            None => false,
         }
     }
 
