@@ -135,13 +135,53 @@ pub struct RobotConfig {
 }
 
 /// `[task]`: what the robot does.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
     /// A task file (docs/tasks/fetch.toml shows the format: ordered joint or Cartesian goals
     /// with dwell times, repeating or not). Default empty: the paper's fetching task, compiled
     /// into the binary.
     pub file: PathBuf,
+    /// Where the robot's motion comes from: `file` (the task above) or `ros` (the lab's
+    /// trajectories: the `joint_trajectory_action` action server and `joint_path_command`;
+    /// the robot holds until one arrives). Default `file`.
+    pub source: TaskSource,
+    /// External trajectories: goal tolerance per joint when a goal gives none, rad.
+    pub goal_tolerance_rad: f64,
+    /// External trajectories: largest joint error to the path at which the trajectory's time
+    /// still advances, rad.
+    pub path_tolerance_rad: f64,
+    /// External trajectories: longest the arm may wait off its path (a human in the way, a
+    /// hold) before the trajectory is aborted, s.
+    pub path_timeout_s: f64,
+    /// External trajectories: how long after its end a trajectory may still reach its goal
+    /// when the goal gives no goal_time_tolerance, s.
+    pub goal_time_tolerance_s: f64,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        let p = serocs_control::trajectory::FollowParams::default();
+        Self {
+            file: PathBuf::new(),
+            source: TaskSource::File,
+            goal_tolerance_rad: p.goal_tolerance,
+            path_tolerance_rad: p.path_tolerance,
+            path_timeout_s: p.path_timeout,
+            goal_time_tolerance_s: p.goal_time_tolerance,
+        }
+    }
+}
+
+/// Where the robot's motion comes from (`task.source`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TaskSource {
+    /// The task file (or the built-in fetching task).
+    #[default]
+    File,
+    /// The lab's trajectories over ROS 1.
+    Ros,
 }
 
 /// Where the human's wrist observations come from.

@@ -90,9 +90,7 @@ pub enum TrajectoryError {
         value: f64,
     },
     /// A time that is negative, not finite or too late.
-    #[error(
-        "points[{point}].time_from_start is {t} s, outside [0, {MAX_TRAJECTORY_DURATION_S}] s"
-    )]
+    #[error("points[{point}].time_from_start is {t} s, outside [0, {MAX_TRAJECTORY_DURATION_S}] s")]
     BadTime {
         /// Point index.
         point: usize,
@@ -627,16 +625,46 @@ mod tests {
     fn malformed_trajectories_are_refused_with_the_point_at_fault() {
         let m = model();
         assert_eq!(Trajectory::new(vec![], &m), Err(TrajectoryError::Empty));
-        let nan = vec![point(0.0, [0.0; DOF]), point(1.0, [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0])];
+        let nan = vec![
+            point(0.0, [0.0; DOF]),
+            point(1.0, [0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0]),
+        ];
         let e = Trajectory::new(nan, &m).unwrap_err();
-        assert!(matches!(e, TrajectoryError::NonFinite { point: 1, joint: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                TrajectoryError::NonFinite {
+                    point: 1,
+                    joint: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains("points[1].positions[1]"), "{e}");
-        let back = vec![point(0.0, [0.0; DOF]), point(1.0, [0.0; DOF]), point(1.0, [0.0; DOF])];
+        let back = vec![
+            point(0.0, [0.0; DOF]),
+            point(1.0, [0.0; DOF]),
+            point(1.0, [0.0; DOF]),
+        ];
         let e = Trajectory::new(back, &m).unwrap_err();
-        assert!(matches!(e, TrajectoryError::TimeNotIncreasing { point: 2, .. }), "{e}");
+        assert!(
+            matches!(e, TrajectoryError::TimeNotIncreasing { point: 2, .. }),
+            "{e}"
+        );
         let far = vec![point(0.0, [0.0, 0.0, 0.0, 0.0, 0.0, 100.0])];
         let e = Trajectory::new(far, &m).unwrap_err();
-        assert!(matches!(e, TrajectoryError::OutOfLimits { point: 0, joint: 5, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                TrajectoryError::OutOfLimits {
+                    point: 0,
+                    joint: 5,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains(&m.joint_names()[5]), "{e}");
         let neg = vec![point(-1.0, [0.0; DOF])];
         assert!(matches!(
@@ -649,7 +677,10 @@ mod tests {
             Err(TrajectoryError::TooManyPoints { .. })
         ));
         let ok = Trajectory::new(vec![point(0.5, [0.0; DOF])], &m).unwrap();
-        assert!(ok.with_goal_tolerance(JointVector::repeat(0.0), &m).is_err());
+        assert!(
+            ok.with_goal_tolerance(JointVector::repeat(0.0), &m)
+                .is_err()
+        );
     }
 
     #[test]

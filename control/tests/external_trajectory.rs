@@ -79,7 +79,12 @@ impl Rig {
                 }],
                 None => far_human(t),
             };
-            let d = true_distance(&self.poses, obs[0].wrist, None, &CellConfig::default().ssa.radii);
+            let d = true_distance(
+                &self.poses,
+                obs[0].wrist,
+                None,
+                &CellConfig::default().ssa.radii,
+            );
             self.min_distance = self.min_distance.min(d);
             self.link.poll(t);
             let (state, status) = self.link.report(t);
@@ -140,7 +145,10 @@ fn a_trajectory_is_followed_to_its_goal_within_tolerance() {
     let q0 = rig.arm();
     rig.run(0.5, None);
     assert_eq!(rig.state().state, FollowState::Idle);
-    assert!((rig.arm() - q0).amax() < 1e-6, "idle: the arm holds where it started");
+    assert!(
+        (rig.arm() - q0).amax() < 1e-6,
+        "idle: the arm holds where it started"
+    );
     let goal = away(q0);
     assert!(rig.session.start_trajectory(7, &trajectory(q0, goal, 3.0)));
     let mut worst_error: f64 = 0.0;
@@ -171,13 +179,15 @@ fn a_new_trajectory_preempts_the_one_in_progress() {
     let mut rig = Rig::new(FollowParams::default());
     let q0 = rig.arm();
     rig.run(0.2, None);
-    rig.session.start_trajectory(1, &trajectory(q0, away(q0), 4.0));
+    rig.session
+        .start_trajectory(1, &trajectory(q0, away(q0), 4.0));
     rig.run(1.5, None);
     assert_eq!(rig.state().id, 1);
     assert_eq!(rig.state().state, FollowState::Following);
     let here = rig.arm();
     let second = q0 + JointVector::from([-0.3, 0.1, 0.1, -0.2, 0.0, 0.3]);
-    rig.session.start_trajectory(2, &trajectory(here, second, 3.0));
+    rig.session
+        .start_trajectory(2, &trajectory(here, second, 3.0));
     rig.run(8.0, None);
     let s = rig.state();
     assert_eq!((s.id, s.state), (2, FollowState::Succeeded), "{s:?}");
@@ -189,7 +199,8 @@ fn a_cancel_holds_the_arm_without_a_jump() {
     let mut rig = Rig::new(FollowParams::default());
     let q0 = rig.arm();
     rig.run(0.2, None);
-    rig.session.start_trajectory(3, &trajectory(q0, away(q0), 3.0));
+    rig.session
+        .start_trajectory(3, &trajectory(q0, away(q0), 3.0));
     rig.run(1.5, None);
     let before = rig.max_setpoint_step;
     assert!(rig.session.cancel_trajectory());
@@ -232,7 +243,10 @@ fn a_human_in_the_way_makes_the_arm_wait_then_the_trajectory_aborts() {
     let s = rig.state();
     assert_eq!(s.state, FollowState::Aborted, "{s:?}");
     assert_eq!(s.reason, AbortReason::HumanBlocking, "{s:?}");
-    assert!(s.progress < s.duration, "it never got past the human: {s:?}");
+    assert!(
+        s.progress < s.duration,
+        "it never got past the human: {s:?}"
+    );
     // The arm stopped before it touched the hand. (It does come closer than d_min: the SSA
     // alone, without the CFS clearance the task's plans keep, lets a trajectory that reaches
     // into the hand approach to the protective-stop distance; see docs/ros1.md.)

@@ -193,6 +193,9 @@ fn action_md5sums_match_genmsg() {
         "control_msgs/FollowJointTrajectoryActionFeedback",
         "d8920dc4eae9fc107e00999cce4be641",
     );
-    assert_eq!(control_msgs::FollowJointTrajectoryResult::INVALID_JOINTS, -2);
+    assert_eq!(
+        control_msgs::FollowJointTrajectoryResult::INVALID_JOINTS,
+        -2
+    );
     assert_eq!(actionlib_msgs::GoalStatus::RECALLED, 8);
 }

@@ -354,6 +354,20 @@ impl RunConfig {
         (!self.task.file.as_os_str().is_empty()).then_some(self.task.file.as_path())
     }
 
+    /// How external trajectories are followed, when `task.source = "ros"`; `None`: the robot
+    /// does its task.
+    pub fn trajectory_following(&self) -> Option<serocs_control::trajectory::FollowParams> {
+        (self.task.source == crate::config::TaskSource::Ros).then(|| {
+            serocs_control::trajectory::FollowParams {
+                goal_tolerance: self.task.goal_tolerance_rad,
+                path_tolerance: self.task.path_tolerance_rad,
+                path_timeout: self.task.path_timeout_s,
+                goal_time_tolerance: self.task.goal_time_tolerance_s,
+                ..serocs_control::trajectory::FollowParams::default()
+            }
+        })
+    }
+
     /// The URDF of the robot (`robot.urdf`); empty: the LR Mate 200iD/7L in the binary.
     pub fn robot_urdf(&self) -> &Path {
         &self.robot.urdf

@@ -116,6 +116,20 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             format!("no task file at `{}`", c.task.file.display()),
         );
     }
+    let follow = serocs_control::trajectory::FollowParams {
+        goal_tolerance: c.task.goal_tolerance_rad,
+        path_tolerance: c.task.path_tolerance_rad,
+        path_timeout: c.task.path_timeout_s,
+        goal_time_tolerance: c.task.goal_time_tolerance_s,
+        ..serocs_control::trajectory::FollowParams::default()
+    };
+    k.0.nest("task", follow.validate(""));
+    if c.task.source == crate::config::TaskSource::Ros && !c.ros.enabled {
+        k.fail(
+            "task.source",
+            "\"ros\" follows trajectories from ROS: set ros.enabled = true",
+        );
+    }
     if !c.robot.urdf.as_os_str().is_empty() && !c.robot.urdf.is_file() {
         k.fail(
             "robot.urdf",

@@ -3,6 +3,7 @@
 //! blocks), and takes human observations out of another. Everything that allocates or touches
 //! a socket (mapping, serialising, the node) happens on the bridge thread.
 
+use super::action_server::{TrajectoryCommand, TrajectoryInterface};
 use super::human_input::HumanInput;
 use super::node::{Node, NodeError, NodeOptions};
 use super::telemetry::{TelemetryConfig, TelemetryPublisher};
@@ -19,6 +20,10 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
+
+/// Trajectory commands (goals, cancels) buffered for the control loop, which takes them all
+/// every tick: more than this many between two ticks and the oldest are dropped.
+pub const TRAJECTORY_COMMANDS: usize = 8;
 
 /// Most robot link frames per tick (6 joints, flange, tool and spares).
 pub const MAX_LINK_FRAMES: usize = 16;
@@ -83,6 +88,9 @@ pub struct Ros1BridgeConfig {
     pub operator: Option<crate::operator::OperatorDesk>,
     /// Time between two `/diagnostics` messages (`ros.diagnostics_hz`).
     pub diagnostics_period: Duration,
+    /// Serve the lab's trajectories (`joint_trajectory_action`, `joint_path_command`) for
+    /// this robot, with this default goal tolerance, rad (`task.source = "ros"`).
+    pub trajectories: Option<(serocs_control::robot::RobotModel, f64)>,
 }
 
 impl Ros1BridgeConfig {
@@ -102,6 +110,7 @@ impl Ros1BridgeConfig {
             operator: None,
             rosout: false,
             diagnostics_period: Duration::from_millis(500),
+            trajectories: None,
         }
     }
 }
@@ -112,6 +121,7 @@ pub struct Ros1Bridge {
     rosout: Option<super::rosout::RosoutForwarder>,
     telemetry: DropOldest<TelemetryFrame>,
     human: DropOldest<HumanSample>,
+    trajectory_commands: DropOldest<TrajectoryCommand>,
     tf_stats: Arc<Mutex<Option<TfListenerStats>>>,
     human_rejected: Arc<[AtomicU64; RejectReason::COUNT]>,
     stop: Arc<AtomicBool>,
@@ -145,6 +155,14 @@ impl Ros1Bridge {
         if let Some(limits) = cfg.tf {
             input.listen_tf(&node, limits)?;
         }
+        let mut trajectories = match &cfg.trajectories {
+            Some((model, tolerance)) => {
+                Some(TrajectoryInterface::new(&node, model.clone(), *tolerance)?)
+            }
+            None => None,
+        };
+        let trajectory_commands: DropOldest<TrajectoryCommand> =
+            DropOldest::new(TRAJECTORY_COMMANDS);
         let tf_stats = Arc::new(Mutex::new(input.tf_stats()));
         let telemetry: DropOldest<TelemetryFrame> = DropOldest::new(cfg.queue);
         let human = DropOldest::new(cfg.queue);
@@ -154,6 +172,8 @@ impl Ros1Bridge {
         let thread = {
             let (node, telemetry, human, stop) =
                 (node.clone(), telemetry.clone(), human.clone(), stop.clone());
+            let commands = trajectory_commands.clone();
+            let started = Instant::now();
             let tf_stats = Arc::clone(&tf_stats);
             let rejected = human_rejected.clone();
             let links = cfg.link_frames.clone();
@@ -165,7 +185,18 @@ impl Ros1Bridge {
                         .map(|(p, c)| FrameTransform::new(p, c, Isometry3::identity()))
                         .collect();
                     while !stop.load(Ordering::Relaxed) {
-                        if let Some(frame) = telemetry.pop_timeout(Duration::from_millis(10)) {
+                        let frame = telemetry.pop_timeout(Duration::from_millis(10));
+                        if let Some(iface) = trajectories.as_mut() {
+                            iface.poll(
+                                started.elapsed().as_secs_f64(),
+                                node.now(),
+                                frame.as_ref().map(|f| &f.telemetry.trajectory),
+                                |c| {
+                                    commands.push(c);
+                                },
+                            );
+                        }
+                        if let Some(frame) = frame {
                             let n = frame.link_count.min(frames.len());
                             for (f, pose) in frames.iter_mut().zip(&frame.link_poses[..n]) {
                                 f.pose = *pose;
@@ -208,6 +239,7 @@ impl Ros1Bridge {
             rosout,
             telemetry,
             human,
+            trajectory_commands,
             tf_stats,
             human_rejected,
             stop,
@@ -218,6 +250,12 @@ impl Ros1Bridge {
     /// The queue the control loop pushes telemetry into (push never blocks).
     pub fn telemetry_sender(&self) -> DropOldest<TelemetryFrame> {
         self.telemetry.clone()
+    }
+
+    /// The queue the control loop takes the lab's trajectory commands from (`try_pop`; empty
+    /// unless [`Ros1BridgeConfig::trajectories`] is set).
+    pub fn trajectory_receiver(&self) -> DropOldest<TrajectoryCommand> {
+        self.trajectory_commands.clone()
     }
 
     /// The queue the control loop takes human observations from (`try_pop`).
@@ -264,6 +302,7 @@ impl Ros1Bridge {
         }
         self.telemetry.close();
         self.human.close();
+        self.trajectory_commands.close();
     }
 }
 

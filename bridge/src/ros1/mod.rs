@@ -16,6 +16,7 @@
 //! # Ok::<(), serocs_bridge::ros1::NodeError>(())
 //! ```
 
+pub mod action_server;
 pub mod bridge_thread;
 pub mod header;
 pub mod http;

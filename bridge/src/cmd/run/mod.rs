@@ -36,6 +36,7 @@ use serocs_bridge::fanuc::motion_link::JointCommand;
 use serocs_bridge::fanuc::session_view::session_view;
 use serocs_bridge::operator::OperatorDesk;
 use serocs_bridge::planner_thread::PlannerThread;
+use serocs_bridge::ros1::action_server::TrajectoryCommand;
 use serocs_bridge::rt::cpu;
 use serocs_bridge::rt::stats::Histogram;
 use serocs_bridge::rt::{Ticker, Trigger};
@@ -160,6 +161,9 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         None => Session::waiting_for_models(model.clone(), &workcell, cell_cfg.clone(), None)?,
     };
     session.set_resume_policy(cfg.resume_policy());
+    if let Some(params) = cfg.trajectory_following() {
+        session.follow_external(params);
+    }
     let background =
         setup::start_background(&model, &workcell, &cell_cfg, &cfg, trained, args.quiet)?;
 
@@ -168,6 +172,12 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     // Operator commands (ROS services, LCM command channel) reach the loop through the desk.
     let desk = OperatorDesk::new();
     let ros = setup::ros(&cfg, &args.ros_args, &model, &robot.urdf, &desk);
+    // task.source = "ros": the lab's trajectories, from the ROS bridge thread.
+    let trajectory_commands = ros
+        .as_ref()
+        .filter(|_| cfg.trajectory_following().is_some())
+        .map(|r| r.trajectory_receiver());
+    let mut pending_trajectory: Option<TrajectoryCommand> = None;
     let lcm_commands = setup::lcm_commands(&cfg, &desk)?;
     let recorder = if cfg.record.enabled {
         Some(
@@ -324,6 +334,23 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         }
         if cfg.lcm.enabled && lcm.as_ref().is_none_or(|l| l.is_down()) {
             external |= fault::LCM_DOWN;
+        }
+        // The lab's trajectory commands, in order; one the session cannot take yet (models
+        // still loading) waits for a later tick.
+        while let Some(cmd) = pending_trajectory
+            .take()
+            .or_else(|| trajectory_commands.as_ref().and_then(|q| q.try_pop()))
+        {
+            let taken = match &cmd {
+                TrajectoryCommand::Follow { id, trajectory } => {
+                    session.start_trajectory(*id, trajectory)
+                }
+                TrajectoryCommand::Cancel => session.cancel_trajectory(),
+            };
+            if !taken {
+                pending_trajectory = Some(cmd);
+                break;
+            }
         }
         // At most one operator command per tick; its answer goes back below.
         let operator = desk.take();

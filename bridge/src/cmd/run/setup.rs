@@ -264,6 +264,9 @@ pub(super) fn ros(
         .then(serocs_bridge::ros1::tf_buffer::TfLimits::default);
     bc.diagnostics_period = settings.diagnostics_period;
     bc.telemetry.link_names = model.link_names().to_vec();
+    bc.trajectories = cfg
+        .trajectory_following()
+        .map(|p| (model.clone(), p.goal_tolerance));
     match Ros1Bridge::start(bc) {
         Ok(b) => Some(b),
         Err(e) => {
