@@ -72,8 +72,8 @@ pub enum TrajectoryCommand {
 pub enum Effect {
     /// Publish on `result`.
     Result(FollowJointTrajectoryActionResult),
-    /// Publish on `feedback`.
-    Feedback(FollowJointTrajectoryActionFeedback),
+    /// Publish on `feedback` (boxed: it is much larger than the others).
+    Feedback(Box<FollowJointTrajectoryActionFeedback>),
     /// Hand to the control loop.
     Command(TrajectoryCommand),
 }
@@ -423,7 +423,7 @@ impl ActionServer {
                         .is_none_or(|t| now - t >= FEEDBACK_PERIOD_S)
                 {
                     self.last_feedback = Some(now);
-                    out.push(Effect::Feedback(self.feedback(i, stamp, tel)));
+                    out.push(Effect::Feedback(Box::new(self.feedback(i, stamp, tel))));
                 }
             }
             FollowState::Succeeded => {
