@@ -1,6 +1,7 @@
 //! A full disk under `serocs run --record` (issue #17 item 3): the recording sits on a real
-//! 128 KiB tmpfs, mounted in a private mount namespace of the child (`unshare -m`, root only),
-//! so the disk fills about two seconds into a six-second run. Checked against the LCM
+//! 512 KiB tmpfs, mounted in a private mount namespace of the child (`unshare -m`, root only),
+//! so the disk fills a few seconds into an eight-second run (the full stream is ~185 kB/s with
+//! lz4; a smaller disk would fail on the very first chunk). Checked against the LCM
 //! telemetry the same run logs to an ordinary disk (`lcm.log_path`): the `record_failed` bit
 //! rises within two ticks of the failed write and stays up; `serocs run` exits 0 with the fault
 //! and the error in its summary; and the recording, copied off the tmpfs before the namespace
@@ -20,8 +21,8 @@ use serocs_tests::serocs_binary;
 
 /// The child's script: mount the tmpfs, run, copy the recording out, keep the run's status.
 const SCRIPT: &str = r#"
-mount -t tmpfs -o size=128k serocs-disk-full "$1" || exit 97
-"$2" run --duration 6 --quiet --record "$1/run.mcap" --set ros.enabled=false \
+mount -t tmpfs -o size=512k serocs-disk-full "$1" || exit 97
+"$2" run --duration 8 --quiet --record "$1/run.mcap" --set ros.enabled=false \
     --set "lcm.url=$4" --set "lcm.log_path=$3/run.lcmlog"
 rc=$?
 cp "$1/run.mcap" "$3/run.mcap"

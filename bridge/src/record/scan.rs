@@ -238,7 +238,7 @@ impl<'a> Fields<'a> {
     fn fixed_entries(&mut self, field: &'static str, entry: usize) -> Result<(), FieldError> {
         let start = self.pos;
         let a = self.prefixed32(field)?;
-        if a.len() % entry != 0 {
+        if !a.len().is_multiple_of(entry) {
             return Err(FieldError {
                 at: start,
                 need: (a.len() / entry + 1) as u64 * entry as u64 + 4,

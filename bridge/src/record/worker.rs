@@ -236,7 +236,15 @@ fn stop_on_error(
     error: RecordError,
 ) -> WriterStats {
     let stats = writer.stats();
-    health.fail(format!("{error}"));
+    // The whole chain: mcap's own message hides the OS error ("No space left on device").
+    let mut error_text = error.to_string();
+    let mut cause = std::error::Error::source(&error);
+    while let Some(c) = cause {
+        error_text = format!("{error_text}: {c}");
+        cause = c.source();
+    }
+    let error = error_text;
+    health.fail(error.clone());
     let at = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0.0, |d| d.as_secs_f64());
