@@ -12,8 +12,11 @@ use std::path::{Path, PathBuf};
 
 use serocs_tests::workspace_root;
 
+/// A fuzz target's body.
+type Body = fn(&[u8]);
+
 /// Every target of fuzz/Cargo.toml, with its body.
-const TARGETS: [(&str, fn(&[u8])); 10] = [
+const TARGETS: [(&str, Body); 10] = [
     ("config_parse", entries::config_parse::run),
     ("fanuc_decode", entries::fanuc_decode::run),
     ("lcm_eventlog", entries::lcm_eventlog::run),

@@ -43,8 +43,9 @@ fn run_on_small_disk(dir: &Path, url: &str) -> Option<Output> {
         .stdin(Stdio::null())
         .output()
         .expect("unshare runs");
-    if out.status.code() == Some(97) || !out.status.code().is_some_and(|c| c < 90) {
-        let why = String::from_utf8_lossy(&out.stderr).into_owned();
+    // 97: the script's mount failed; `unshare:` on stderr: no private mount namespace.
+    let why = String::from_utf8_lossy(&out.stderr).into_owned();
+    if out.status.code() == Some(97) || why.starts_with("unshare:") {
         assert!(
             std::env::var_os("CI").is_none(),
             "CI: cannot mount a tmpfs in a private mount namespace (needs root): {why}"
