@@ -584,6 +584,6 @@ mod tests {
     #[test]
     fn fault_names_match_bits() {
         assert_eq!(fault::NAMES.len(), fault::COUNT);
-        assert_eq!(1u32 << (fault::COUNT - 1), fault::OPERATOR_STOP);
+        assert_eq!(1u32 << (fault::COUNT - 1), fault::RECORD_FAILED);
     }
 }
