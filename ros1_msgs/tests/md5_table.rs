@@ -2,8 +2,8 @@
 //! (computed from Debian's genpy classes) and against RFC 1321.
 
 use serocs_ros1_msgs::{
-    RosMessage, RosService, diagnostic_msgs, geometry_msgs, md5_hex, rosgraph_msgs, sensor_msgs,
-    std_msgs, std_srvs, tf2_msgs, visualization_msgs,
+    RosMessage, RosService, diagnostic_msgs, geometry_msgs, industrial_msgs, md5_hex,
+    rosgraph_msgs, sensor_msgs, std_msgs, std_srvs, tf2_msgs, visualization_msgs,
 };
 
 #[test]
@@ -73,6 +73,22 @@ fn md5sums_match_the_genpy_table() {
     );
     check::<rosgraph_msgs::Log>("rosgraph_msgs/Log", "acffd30cd6b6de30f120938c17c593fb");
     check::<rosgraph_msgs::Clock>("rosgraph_msgs/Clock", "a9c97c1d230cfc112e270351a944ee47");
+    // industrial_msgs 0.7.3 (ROS-Industrial industrial_core, the Noetic release): no Debian
+    // package, so these are genmsg's md5sums of the vendored definitions (tests/tests/
+    // ros1_msgs_genpy.rs recomputes them with Debian's genmsg); RobotStatus's is the one
+    // industrial_robot_client's /robot_status carries.
+    check::<industrial_msgs::TriState>(
+        "industrial_msgs/TriState",
+        "deb03829f3c2d0f1b647fa38d7087952",
+    );
+    check::<industrial_msgs::RobotMode>(
+        "industrial_msgs/RobotMode",
+        "24ac279e988b6b3db836e437e6ed1ba0",
+    );
+    check::<industrial_msgs::RobotStatus>(
+        "industrial_msgs/RobotStatus",
+        "b733cb45a38101840b75c4c0d6093d19",
+    );
 }
 
 #[test]

@@ -90,3 +90,55 @@ fn md5sums_and_full_definitions_match_genpy() {
         );
     }
 }
+
+/// industrial_msgs (RobotStatus on `/robot_status`) has no Debian package, so no genpy class:
+/// Debian's genmsg parses serocs' full definition instead, computes the md5sum (which must be
+/// serocs') and rebuilds the full text (which must be byte-identical).
+#[test]
+fn industrial_msgs_match_genmsg_of_their_definition() {
+    use std::io::Write as _;
+    let Some(python) = serocs_tests::require_peer(PYTHON) else {
+        return;
+    };
+    if serocs_tests::require_peer("/usr/lib/python3/dist-packages/genmsg/__init__.py").is_none() {
+        return;
+    }
+    fn t<M: RosMessage>() -> (&'static str, &'static str, &'static str) {
+        (M::TYPE, M::MD5SUM, M::DEFINITION)
+    }
+    use msgs::industrial_msgs::*;
+    let types = [t::<TriState>(), t::<RobotMode>(), t::<RobotStatus>()];
+    let mut child = std::process::Command::new(python)
+        .arg(script("ros1_genmsg_of_definition.py"))
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("python starts");
+    let mut input = String::new();
+    for (ty, _, def) in types {
+        input.push_str(&serde_json::json!({"type": ty, "definition": def}).to_string());
+        input.push('\n');
+    }
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(input.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    let printed = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(
+        out.status.success(),
+        "{printed}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for (ty, md5, def) in types {
+        let line = printed
+            .lines()
+            .find(|l| l.contains(&format!("\"type\": \"{ty}\"")))
+            .unwrap_or_else(|| panic!("genmsg has no {ty}: {printed}"));
+        assert_eq!(json_field(line, "md5"), md5, "md5sum of {ty}");
+        assert_eq!(json_field(line, "full_text"), def, "full text of {ty}");
+    }
+}
