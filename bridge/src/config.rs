@@ -134,6 +134,11 @@ pub struct RobotConfig {
     pub urdf: PathBuf,
 }
 
+/// The `robot.urdf` value that reads the URDF from the ROS parameter `robot_description`
+/// instead of a file (a lab whose launch file loads its own URDF, xacro expanded, keeps one
+/// copy of it). A file literally named `param` is given as `./param`.
+pub const ROBOT_URDF_PARAM: &str = "param";
+
 /// `[task]`: what the robot does.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -377,6 +382,25 @@ pub struct RosConfig {
     /// Rate of `/diagnostics`, Hz, in [1, 10]. Default 2 (diagnostic_aggregator's rate;
     /// at the control rate it would be most of a bag's bytes).
     pub diagnostics_hz: f64,
+    /// Who publishes the robot's link frames on `/tf`. Default `serocs`.
+    pub tf_links: TfLinks,
+}
+
+/// `ros.tf_links`: the one publisher of the robot's link frames. Two publishers of the same
+/// child frames make tf2 jump between them, so a lab that runs its own
+/// `robot_state_publisher` (from `robot_description` and serocs' `/joint_states`) turns
+/// serocs' link frames off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TfLinks {
+    /// serocs publishes every link frame (forward kinematics of the measured joints) on `/tf`
+    /// and the URDF's fixed frames on `/tf_static`.
+    #[default]
+    Serocs,
+    /// serocs publishes no robot frame on `/tf` or `/tf_static`, only `/joint_states` (and
+    /// the human frames); the lab's robot_state_publisher turns them and the URDF into the
+    /// link frames and the fixed frames.
+    RobotStatePublisher,
 }
 
 /// The ROS master when neither the configuration nor `ROS_MASTER_URI` names one.
@@ -390,6 +414,7 @@ impl Default for RosConfig {
             node_name: "serocs".into(),
             namespace: "/".into(),
             diagnostics_hz: 2.0,
+            tf_links: TfLinks::Serocs,
         }
     }
 }

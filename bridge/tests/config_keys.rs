@@ -138,6 +138,7 @@ fn alternative(key: &str, dirs: &Dirs) -> Option<(Vec<String>, String)> {
         "ros.master_uri" => plain("\"http://10.0.0.2:11311\""),
         "ros.node_name" => plain("serocs_arm"),
         "ros.namespace" => plain("/lab"),
+        "ros.tf_links" => plain("robot_state_publisher"),
         "record.enabled" => plain("true"),
         "record.path" => with(&["record.enabled=true"], "other.mcap"),
         "record.chunk_size_kib" => with(&["record.enabled=true"], "512"),

@@ -113,6 +113,8 @@ pub struct RosSettings {
     pub wrist_frame: String,
     /// Time between two `/diagnostics` messages (`ros.diagnostics_hz`).
     pub diagnostics_period: Duration,
+    /// Who publishes the robot's link frames (`ros.tf_links`).
+    pub tf_links: super::TfLinks,
 }
 
 /// Where and how `serocs run` publishes its LCM telemetry (`[lcm]`).
@@ -331,6 +333,7 @@ impl RunConfig {
             wrist_topic: self.human.topic.clone(),
             wrist_frame: self.human.frame.clone(),
             diagnostics_period: Duration::from_secs_f64(1.0 / r.diagnostics_hz),
+            tf_links: r.tf_links,
         })
     }
 
@@ -357,6 +360,12 @@ impl RunConfig {
     /// The URDF of the robot (`robot.urdf`); empty: the LR Mate 200iD/7L in the binary.
     pub fn robot_urdf(&self) -> &Path {
         &self.robot.urdf
+    }
+
+    /// `robot.urdf = "param"` ([`super::ROBOT_URDF_PARAM`]): the URDF is the ROS parameter
+    /// `robot_description` (in the node's namespace), read from the parameter server at start.
+    pub fn robot_urdf_from_param(&self) -> bool {
+        self.robot.urdf.as_os_str() == super::ROBOT_URDF_PARAM
     }
 
     /// The loop's period, length, status line and real-time priority.

@@ -4,6 +4,7 @@
 
 use super::bridge_thread::{MAX_LINK_FRAMES, TelemetryFrame};
 use super::tf::{FrameTransform, Isometry3};
+use crate::config::TfLinks;
 use serocs_control::robot::{DOF, LinkPoses, RobotModel};
 use serocs_control::telemetry::Telemetry;
 
@@ -28,6 +29,20 @@ pub fn fixed_frames(model: &RobotModel) -> Vec<FrameTransform> {
             (names[link] != *name).then(|| FrameTransform::new(&names[link], name, offset))
         })
         .collect()
+}
+
+/// The link frames and the fixed frames serocs publishes under `ros.tf_links`: all of them
+/// with [`TfLinks::Serocs`], none with [`TfLinks::RobotStatePublisher`] (the lab's
+/// robot_state_publisher publishes both from `robot_description` and `/joint_states`, and a
+/// second publisher of the same child frames would make tf2 jump between the two).
+pub fn published_frames(
+    model: &RobotModel,
+    tf_links: TfLinks,
+) -> (Vec<(String, String)>, Vec<FrameTransform>) {
+    match tf_links {
+        TfLinks::Serocs => (link_frames(model), fixed_frames(model)),
+        TfLinks::RobotStatePublisher => (Vec::new(), Vec::new()),
+    }
 }
 
 /// A [`TelemetryFrame`] for one tick: each chain link's pose relative to its parent, from the
@@ -79,5 +94,17 @@ mod tests {
             fixed.contains(&"tool0".to_string()) && fixed.contains(&"flange".to_string()),
             "{fixed:?}"
         );
+    }
+
+    #[test]
+    fn robot_state_publisher_mode_leaves_every_robot_frame_to_it() {
+        let m = model();
+        let (links, fixed) = published_frames(&m, TfLinks::Serocs);
+        assert_eq!(links, link_frames(&m));
+        assert_eq!(fixed.len(), fixed_frames(&m).len());
+        assert!(!fixed.is_empty());
+        let (links, fixed) = published_frames(&m, TfLinks::RobotStatePublisher);
+        assert!(links.is_empty(), "{links:?}");
+        assert!(fixed.is_empty(), "{fixed:?}");
     }
 }

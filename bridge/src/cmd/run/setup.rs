@@ -7,7 +7,7 @@ use std::sync::Arc;
 use std::sync::mpsc;
 
 use anyhow::Context as _;
-use serocs_bridge::assets::{self, ModelSource};
+use serocs_bridge::assets::{self, ModelSource, RobotAsset};
 use serocs_bridge::config::HumanFeedSpec;
 use serocs_bridge::config::RunConfig;
 use serocs_bridge::fanuc::client::FanucClient;
@@ -15,6 +15,11 @@ use serocs_bridge::fanuc::sim::SimController;
 use serocs_bridge::human_feed::{self, HumanFeed};
 use serocs_bridge::lcm::TelemetryPublisher;
 use serocs_bridge::ros1::bridge_thread::Ros1Bridge;
+use serocs_bridge::ros1::master::MasterClient;
+use serocs_bridge::ros1::names::{self, Names};
+use serocs_bridge::ros1::params::{self, ParamError, PrivateParam};
+use serocs_bridge::ros1::rpc::RpcError;
+use serocs_bridge::ros1::xmlrpc::Value;
 use serocs_control::cell::CellConfig;
 use serocs_control::predict::TrainedModels;
 use serocs_control::robot::RobotModel;
@@ -238,6 +243,84 @@ pub(super) fn human_feed(cfg: &RunConfig, ros: Option<&Ros1Bridge>) -> anyhow::R
     })
 }
 
+/// The parameter server `serocs run`'s node will use: the master and the node's names as the
+/// node will have them (ROS arguments, environment, `[ros]`). `None` when `ros.enabled =
+/// false` or the names are invalid (the node then does not start either, with a warning).
+pub(super) struct ParamServer {
+    master: MasterClient,
+    names: Names,
+}
+
+/// The [`ParamServer`] of `cfg` and `ros_args`.
+pub(super) fn param_server(cfg: &RunConfig, ros_args: &[String]) -> Option<ParamServer> {
+    let settings = cfg.ros_settings(ros_args, |k| std::env::var(k).ok())?;
+    let node = settings.node;
+    let names = Names::new(&node.namespace, &node.name, &node.remaps).ok()?;
+    Some(ParamServer {
+        master: MasterClient {
+            uri: node.master_uri,
+            caller_id: names.node_name().to_string(),
+            caller_api: String::new(),
+        },
+        names,
+    })
+}
+
+/// The node's `~` private parameters (the parameter server's, then the `_key:=value`
+/// arguments), as configuration keys (`serocs_bridge::ros1::params`). A master that does not
+/// answer has none: serocs starts without ROS as it always does, and says so.
+pub(super) fn private_params(
+    server: &ParamServer,
+    ros_args: &[String],
+) -> anyhow::Result<Vec<PrivateParam>> {
+    let node = server.names.node_name();
+    let mut out = match params::fetch(&server.master, node) {
+        Ok(p) => p,
+        Err(ParamError::Master {
+            source: RpcError::Transport { .. },
+            ..
+        }) => {
+            eprintln!(
+                "serocs run: ROS master {} not reachable: no ROS parameters read",
+                server.master.uri
+            );
+            Vec::new()
+        }
+        Err(e) => return Err(e.into()),
+    };
+    out.extend(params::from_arguments(
+        node,
+        &names::parse_args(ros_args).params,
+    ));
+    Ok(out)
+}
+
+/// The robot of `robot.urdf = "param"`: the URDF text of the ROS parameter
+/// `robot_description`, resolved in the node's namespace (and remapped) as roscpp's
+/// `robot_model_loader` does. Errors say which parameter on which master.
+pub(super) fn robot_from_param(server: Option<&ParamServer>) -> anyhow::Result<RobotAsset> {
+    let key = "robot.urdf = \"param\"";
+    let server =
+        server.with_context(|| format!("{key} reads robot_description: needs ros.enabled = true"))?;
+    let name = server
+        .names
+        .resolve("robot_description")
+        .with_context(|| format!("{key}: robot_description"))?;
+    let origin = format!("{name} on {}", server.master.uri);
+    match server
+        .master
+        .get_param(&name)
+        .with_context(|| format!("{key}: reading {origin}"))?
+    {
+        Some(Value::Str(urdf)) => Ok(RobotAsset::from_text(urdf, key, &origin)?),
+        Some(_) => anyhow::bail!("{key}: {origin} is not a string"),
+        None => anyhow::bail!(
+            "{key}: {origin} is not set (load the URDF first, e.g. \
+             <param name=\"robot_description\" textfile=\"arm.urdf\"/> in the launch file)"
+        ),
+    }
+}
+
 /// The ROS 1 node, when enabled and it starts ([`RunConfig::ros_settings`]: the ROS
 /// command-line arguments, then the environment, then `[ros]`), serving the operator
 /// services through `desk`; a failure is a warning: control goes on.
@@ -252,8 +335,8 @@ pub(super) fn ros(
     let settings = cfg.ros_settings(ros_args, |k| std::env::var(k).ok())?;
     let mut bc = Ros1BridgeConfig::new(settings.node);
     bc.telemetry.joint_names = model.joint_names().to_vec();
-    bc.link_frames = serocs_bridge::ros1::robot_frames::link_frames(model);
-    bc.static_frames = serocs_bridge::ros1::robot_frames::fixed_frames(model);
+    (bc.link_frames, bc.static_frames) =
+        serocs_bridge::ros1::robot_frames::published_frames(model, settings.tf_links);
     bc.robot_description = Some(robot_description.to_string());
     bc.wrist_topic = settings.wrist_topic;
     bc.wrist_frame = settings.wrist_frame;
