@@ -15,6 +15,7 @@ use crate::sync::lock;
 use serocs_control::telemetry::RejectReason;
 use serocs_control::telemetry::Telemetry;
 use serocs_ros1_msgs::Time;
+use serocs_ros1_msgs::industrial_msgs::RobotStatus;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -140,6 +141,7 @@ impl Ros1Bridge {
             &cfg.static_frames,
             cfg.diagnostics_period,
         )?;
+        let status_pub = node.advertise::<RobotStatus>(super::robot_status::TOPIC, false)?;
         let mut input =
             HumanInput::new(&node, &cfg.wrist_topic, &cfg.action_topic, &cfg.wrist_frame)?;
         if let Some(limits) = cfg.tf {
@@ -164,8 +166,15 @@ impl Ros1Bridge {
                         .iter()
                         .map(|(p, c)| FrameTransform::new(p, c, Isometry3::identity()))
                         .collect();
+                    let mut status_schedule = super::robot_status::StatusSchedule::default();
                     while !stop.load(Ordering::Relaxed) {
                         if let Some(frame) = telemetry.pop_timeout(Duration::from_millis(10)) {
+                            let now = node.now();
+                            let status =
+                                super::robot_status::robot_status(&frame.telemetry, now);
+                            if status_schedule.due(now.as_secs_f64(), &status) {
+                                status_pub.publish(&status);
+                            }
                             let n = frame.link_count.min(frames.len());
                             for (f, pose) in frames.iter_mut().zip(&frame.link_poses[..n]) {
                                 f.pose = *pose;
