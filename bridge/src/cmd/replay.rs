@@ -8,6 +8,10 @@
 //! `serocs_bridge::lcm::mcap`) is decoded from its ROS 1 form into the LCM type, encoded as LCM
 //! and published on the original LCM channel. A channel of a type serocs does not know is
 //! skipped and counted.
+//!
+//! `--clock` also publishes `/clock` (rosgraph_msgs/Clock) with the recorded time, as
+//! `rosbag play --clock` does, so rviz and tf listeners running with `use_sim_time` follow the
+//! replay's time instead of the wall clock (the replayed stamps are the recording's).
 
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -19,7 +23,8 @@ use serocs_bridge::lcm::mcap::{
 use serocs_bridge::lcm::{LcmSender, LcmUrl};
 use serocs_bridge::record::{ReplayMessage, ReplayOptions, SystemClock, replay};
 use serocs_bridge::ros1::msgs::{
-    RosMessage, diagnostic_msgs, geometry_msgs, sensor_msgs, std_msgs, tf2_msgs, visualization_msgs,
+    RosMessage, Time, diagnostic_msgs, geometry_msgs, rosgraph_msgs, sensor_msgs, std_msgs,
+    tf2_msgs, visualization_msgs,
 };
 use serocs_bridge::ros1::{Node, NodeOptions};
 use serocs_bridge::shutdown::Shutdown;
@@ -49,9 +54,25 @@ pub(crate) struct Args {
     /// Do not start a ROS node (only the LCM channels are replayed).
     #[arg(long)]
     no_ros: bool,
+    /// Publish `/clock` (rosgraph_msgs/Clock) with the recorded time, for nodes running with
+    /// `/use_sim_time` true: before each message whose log time is at least 10 ms after the
+    /// last clock published, so the clock runs at most 100 Hz and at most 10 ms behind.
+    #[arg(long)]
+    clock: bool,
     /// ROS arguments: remappings `from:=to`, `__name:=`, `__ns:=`, `__master:=`, `__ip:=`.
     #[arg(value_name = "ROS_ARG", value_parser = super::arg::ros_arg)]
     ros_args: Vec<String>,
+}
+
+/// Shortest recorded time between two `/clock` messages, ns (rosbag play's default 100 Hz).
+const CLOCK_STEP_NS: u64 = 10_000_000;
+
+/// The ROS time of a recorded log time.
+fn ros_time(ns: u64) -> Time {
+    Time {
+        sec: u32::try_from(ns / 1_000_000_000).unwrap_or(u32::MAX),
+        nsec: (ns % 1_000_000_000) as u32,
+    }
 }
 
 /// A publisher for one recorded channel, erased over the message type.
@@ -163,6 +184,15 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         Some(LcmSender::new(&url).context("opening the LCM socket")?)
     };
     let lcm_on = lcm.is_some();
+    let clock = match (&node, args.clock) {
+        (Some(node), true) => Some(
+            node.advertise::<rosgraph_msgs::Clock>("/clock", false)
+                .context("advertising /clock")?,
+        ),
+        (None, true) => anyhow::bail!("--clock needs the ROS node (drop --no-ros)"),
+        _ => None,
+    };
+    let mut last_clock: Option<u64> = None;
     let mut routes: HashMap<String, Route> = HashMap::new();
     let (mut skipped, mut lcm_sent) = (0u64, 0u64);
     let options = ReplayOptions {
@@ -170,8 +200,16 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         topics: args.topics.clone(),
         ..ReplayOptions::default()
     };
-    let mut clock = SystemClock::new(Some(shutdown.clone()));
-    let report = replay(&args.file, &options, &mut clock, |m| {
+    let mut wall = SystemClock::new(Some(shutdown.clone()));
+    let report = replay(&args.file, &options, &mut wall, |m| {
+        if let Some(publisher) = &clock
+            && last_clock.is_none_or(|c| m.log_time_ns >= c.saturating_add(CLOCK_STEP_NS))
+        {
+            publisher.publish(&rosgraph_msgs::Clock {
+                clock: ros_time(m.log_time_ns),
+            });
+            last_clock = Some(m.log_time_ns);
+        }
         if !routes.contains_key(m.topic) {
             let r = route(node.as_ref(), lcm_on, m)?;
             routes.insert(m.topic.to_string(), r);
