@@ -117,15 +117,22 @@ impl RobotAsset {
             path: path.into(),
             source,
         })?;
+        Self::from_text(urdf, key, &path.display().to_string())
+    }
+
+    /// A URDF given as text (the ROS `robot_description` parameter with
+    /// `robot.urdf = "param"`); `origin` says where it came from, in errors and the start-up
+    /// line (`/robot_description on http://lab-pc:11311/`).
+    pub fn from_text(urdf: String, key: &str, origin: &str) -> Result<Self, AssetError> {
         let model = RobotModel::from_urdf_str(&urdf).map_err(|source| AssetError::Urdf {
             key: key.into(),
-            path: path.into(),
+            path: origin.into(),
             source,
         })?;
         Ok(RobotAsset {
             model,
             urdf,
-            origin: path.display().to_string(),
+            origin: origin.to_string(),
         })
     }
 }

@@ -136,6 +136,12 @@ impl MasterClient {
         }
     }
 
+    /// `getParamNames`: every key set on the parameter server (leaves, global names).
+    pub fn get_param_names(&self) -> Result<Vec<String>, RpcError> {
+        let v = self.call("getParamNames", vec![])?;
+        Ok(uri_list(&v))
+    }
+
     /// `hasParam`.
     pub fn has_param(&self, key: &str) -> Result<bool, RpcError> {
         let v = self.call("hasParam", vec![Value::str(key)])?;

@@ -133,7 +133,18 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
     if let Some(m) = &args.model {
         set.push(format!("predictor.model={}", m.display()));
     }
-    let cfg = RunConfig::from_sources(args.config.as_deref(), &set)?;
+    let mut cfg = RunConfig::from_sources(args.config.as_deref(), &set)?;
+    // The node's `~` parameters (roslaunch's `<param>` in the `<node>`) come between the file
+    // and `--set` (docs/ros1.md, "roslaunch").
+    let param_server = setup::param_server(&cfg, &args.ros_args);
+    if let Some(server) = &param_server {
+        let params = setup::private_params(server, &args.ros_args)?;
+        if !params.is_empty() {
+            cfg = serocs_bridge::ros1::params::configure(args.config.as_deref(), &params, &set)?;
+            let values = serocs_bridge::ros1::params::effective(&cfg, &params);
+            eprintln!("serocs run: ROS parameters: {}", values.join(" "));
+        }
+    }
     let kind = predictor_kind(&cfg, args.predictor.as_deref())?;
     let shutdown = Shutdown::new();
     let _signals = shutdown
@@ -141,7 +152,11 @@ pub(crate) fn run(args: Args) -> anyhow::Result<()> {
         .context("installing SIGINT/SIGTERM handlers")?;
 
     // The robot, the workcell and the models.
-    let robot = RobotAsset::load(cfg.robot_urdf(), "robot.urdf")?;
+    let robot = if cfg.robot_urdf_from_param() {
+        setup::robot_from_param(param_server.as_ref())?
+    } else {
+        RobotAsset::load(cfg.robot_urdf(), "robot.urdf")?
+    };
     let model = robot.model.clone();
     let mut workcell = Workcell::experiment(&model)?;
     if let Some(path) = cfg.task_file() {
