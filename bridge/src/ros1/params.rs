@@ -345,10 +345,10 @@ mod tests {
         assert_eq!(toml_literals("p", &Value::Double(0.2)).unwrap(), ["0.2"]);
         assert_eq!(toml_literals("p", &Value::Double(1.0)).unwrap(), ["1.0"]);
         assert_eq!(toml_literals("p", &Value::Bool(true)).unwrap(), ["true"]);
-        assert_eq!(
-            toml_literals("p", &Value::str("a \"b\"")).unwrap(),
-            [r#""a \"b\"""#]
-        );
+        // A string stays a string, whatever it looks like.
+        let quoted = toml_literals("p", &Value::str("0.2 \"b\"")).unwrap();
+        let back: toml::Table = toml::from_str(&format!("v = {}", quoted[0])).unwrap();
+        assert_eq!(back["v"], toml::Value::String("0.2 \"b\"".into()));
         assert_eq!(
             toml_literals(
                 "p",

@@ -191,10 +191,11 @@ mod tests {
         let moving = robot_status(&t, Time::default());
         assert!(schedule.due(10.0, &still), "the first one goes out");
         assert!(!schedule.due(10.5, &still), "nothing changed");
-        assert!(!schedule.due(10.55, &moving), "a change within 0.1 s waits");
-        assert!(schedule.due(10.6, &moving), "then goes out");
-        assert!(!schedule.due(11.5, &moving));
-        assert!(schedule.due(11.7, &moving), "heartbeat after 1 s");
+        assert!(schedule.due(10.6, &moving), "a change goes out");
+        assert!(!schedule.due(10.65, &still), "a change back within 0.1 s waits");
+        assert!(schedule.due(10.75, &still), "then goes out");
+        assert!(!schedule.due(11.5, &still));
+        assert!(schedule.due(11.8, &still), "heartbeat after 1 s");
         assert!(schedule.due(11.0, &moving), "a clock stepping back restarts");
     }
 }
