@@ -70,7 +70,11 @@ fn replay_with_clock_publishes_the_recorded_time() {
             terminate(child);
         }
     }
-    let replay_text = format!("{}{}", replay_out.join().unwrap(), replay_err.join().unwrap());
+    let replay_text = format!(
+        "{}{}",
+        replay_out.join().unwrap(),
+        replay_err.join().unwrap()
+    );
     assert!(
         replay_text.contains("replayed "),
         "the replay did not finish: {replay_text}"

@@ -116,9 +116,7 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             format!("no task file at `{}`", c.task.file.display()),
         );
     }
-    if !c.robot.urdf.as_os_str().is_empty()
-        && !c.robot_urdf_from_param()
-        && !c.robot.urdf.is_file()
+    if !c.robot.urdf.as_os_str().is_empty() && !c.robot_urdf_from_param() && !c.robot.urdf.is_file()
     {
         k.fail(
             "robot.urdf",

@@ -170,8 +170,7 @@ impl Ros1Bridge {
                     while !stop.load(Ordering::Relaxed) {
                         if let Some(frame) = telemetry.pop_timeout(Duration::from_millis(10)) {
                             let now = node.now();
-                            let status =
-                                super::robot_status::robot_status(&frame.telemetry, now);
+                            let status = super::robot_status::robot_status(&frame.telemetry, now);
                             if status_schedule.due(now.as_secs_f64(), &status) {
                                 status_pub.publish(&status);
                             }

@@ -175,13 +175,16 @@ pub fn apply(cfg: &mut RunConfig, params: &[PrivateParam]) -> Result<(), ParamEr
     let mut out = cfg.clone();
     for p in params {
         let mut first_error = None;
-        let applied = p.literals.iter().any(|literal| match out.apply_override(&p.key, literal) {
-            Ok(()) => true,
-            Err(e) => {
-                first_error.get_or_insert(e);
-                false
-            }
-        });
+        let applied = p
+            .literals
+            .iter()
+            .any(|literal| match out.apply_override(&p.key, literal) {
+                Ok(()) => true,
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                    false
+                }
+            });
         if !applied {
             return Err(ParamError::Config {
                 name: p.name.clone(),
@@ -372,7 +375,10 @@ mod tests {
             &[
                 param("/lab/serocs/ssa/d_min", Value::Double(0.21)),
                 param("/lab/serocs/ros/diagnostics_hz", Value::Int(5)),
-                param("/lab/serocs/ros/tf_links", Value::str("robot_state_publisher")),
+                param(
+                    "/lab/serocs/ros/tf_links",
+                    Value::str("robot_state_publisher"),
+                ),
                 param("/lab/serocs/record/enabled", Value::Bool(false)),
             ],
         )
@@ -386,11 +392,15 @@ mod tests {
     fn errors_name_the_parameter_and_leave_the_configuration_alone() {
         let mut c = RunConfig::default();
         let before = c.clone();
-        let unknown = apply(&mut c, &[param("/lab/serocs/ssa/d_mni", Value::Double(0.2))])
-            .unwrap_err()
-            .to_string();
+        let unknown = apply(
+            &mut c,
+            &[param("/lab/serocs/ssa/d_mni", Value::Double(0.2))],
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
-            unknown.starts_with("ROS parameter /lab/serocs/ssa/d_mni (configuration key ssa.d_mni): ")
+            unknown
+                .starts_with("ROS parameter /lab/serocs/ssa/d_mni (configuration key ssa.d_mni): ")
                 && unknown.contains("unknown key `d_mni`"),
             "{unknown}"
         );
@@ -398,7 +408,8 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            wrong_type.starts_with("ROS parameter /lab/serocs/ssa/d_min (configuration key ssa.d_min): "),
+            wrong_type
+                .starts_with("ROS parameter /lab/serocs/ssa/d_min (configuration key ssa.d_min): "),
             "{wrong_type}"
         );
         let out_of_range = apply(
@@ -423,7 +434,10 @@ mod tests {
     fn arguments_are_read_like_set_values() {
         let args = vec![
             ("ssa/d_min".to_string(), "0.25".to_string()),
-            ("ros/tf_links".to_string(), "robot_state_publisher".to_string()),
+            (
+                "ros/tf_links".to_string(),
+                "robot_state_publisher".to_string(),
+            ),
         ];
         let params = from_arguments("/serocs", &args);
         assert_eq!(params[0].key, "ssa.d_min");

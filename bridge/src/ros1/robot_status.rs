@@ -65,7 +65,11 @@ pub fn robot_status(t: &Telemetry, fallback: Time) -> RobotStatus {
         mode: RobotMode {
             val: RobotMode::UNKNOWN,
         },
-        e_stopped: tri(if estop { Some(true) } else { up.then_some(false) }),
+        e_stopped: tri(if estop {
+            Some(true)
+        } else {
+            up.then_some(false)
+        }),
         drives_powered: tri(drives),
         motion_possible: tri(Some(up && link.motion_possible && link.fault.is_none())),
         in_motion: tri(up.then_some(moving)),
@@ -192,10 +196,16 @@ mod tests {
         assert!(schedule.due(10.0, &still), "the first one goes out");
         assert!(!schedule.due(10.5, &still), "nothing changed");
         assert!(schedule.due(10.6, &moving), "a change goes out");
-        assert!(!schedule.due(10.65, &still), "a change back within 0.1 s waits");
+        assert!(
+            !schedule.due(10.65, &still),
+            "a change back within 0.1 s waits"
+        );
         assert!(schedule.due(10.75, &still), "then goes out");
         assert!(!schedule.due(11.5, &still));
         assert!(schedule.due(11.8, &still), "heartbeat after 1 s");
-        assert!(schedule.due(11.0, &moving), "a clock stepping back restarts");
+        assert!(
+            schedule.due(11.0, &moving),
+            "a clock stepping back restarts"
+        );
     }
 }

@@ -280,9 +280,9 @@ pub(super) fn private_params(
             source: RpcError::Transport { .. },
             ..
         }) => {
-            eprintln!(
-                "serocs run: ROS master {} not reachable: no ROS parameters read",
-                server.master.uri
+            tracing::info!(
+                master = %server.master.uri,
+                "ROS master not reachable: no ROS private parameters read"
             );
             Vec::new()
         }
@@ -300,8 +300,8 @@ pub(super) fn private_params(
 /// `robot_model_loader` does. Errors say which parameter on which master.
 pub(super) fn robot_from_param(server: Option<&ParamServer>) -> anyhow::Result<RobotAsset> {
     let key = "robot.urdf = \"param\"";
-    let server =
-        server.with_context(|| format!("{key} reads robot_description: needs ros.enabled = true"))?;
+    let server = server
+        .with_context(|| format!("{key} reads robot_description: needs ros.enabled = true"))?;
     let name = server
         .names
         .resolve("robot_description")
