@@ -40,9 +40,9 @@ fn roslaunch_lists_the_shipped_node() {
         .arg("--nodes")
         .arg(shipped_launch());
     let out = run_bounded(c, Duration::from_secs(60));
-    let text = text(&out);
-    assert!(out.status.success(), "{text}");
-    assert_eq!(text.lines().collect::<Vec<_>>(), ["/serocs"], "{text}");
+    let nodes = text(&out);
+    assert!(out.status.success(), "{nodes}");
+    assert_eq!(nodes.lines().collect::<Vec<_>>(), ["/serocs"], "{nodes}");
 
     // The executable it starts is the package's wrapper, with the binary named by serocs_bin.
     let mut c = Command::new(ROSLAUNCH);
@@ -52,12 +52,12 @@ fn roslaunch_lists_the_shipped_node() {
         .arg(shipped_launch())
         .arg("serocs_bin:=/opt/serocs/bin/serocs");
     let out = run_bounded(c, Duration::from_secs(60));
-    let text = text(&out);
-    assert!(out.status.success(), "{text}");
+    let command = text(&out);
+    assert!(out.status.success(), "{command}");
     assert!(
-        text.contains("SEROCS_BIN=\"/opt/serocs/bin/serocs\"")
-            && text.contains("ros/serocs/scripts/serocs_node __name:=serocs"),
-        "{text}"
+        command.contains("SEROCS_BIN=\"/opt/serocs/bin/serocs\"")
+            && command.contains("ros/serocs/scripts/serocs_node __name:=serocs"),
+        "{command}"
     );
 }
 

@@ -103,7 +103,7 @@ fn industrial_msgs_match_genmsg_of_their_definition() {
     if serocs_tests::require_peer("/usr/lib/python3/dist-packages/genmsg/__init__.py").is_none() {
         return;
     }
-    fn t<M: RosMessage>() -> (&'static str, &'static str, &'static str) {
+    fn t<M: msgs::RosMessage>() -> (&'static str, &'static str, &'static str) {
         (M::TYPE, M::MD5SUM, M::DEFINITION)
     }
     use msgs::industrial_msgs::*;
