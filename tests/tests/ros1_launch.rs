@@ -183,6 +183,8 @@ fn roslaunch_starts_serocs_with_private_parameters_a_namespace_and_a_remap() {
     if status.is_none() {
         terminate(&mut roslaunch);
     }
+    // Reaped in every case (terminate waits; an exited child returns its status at once).
+    let _ = roslaunch.wait();
     let out = format!("{}{}", stdout.join().unwrap(), stderr.join().unwrap());
     assert!(status.is_some(), "roslaunch did not end on SIGINT: {out}");
     assert!(

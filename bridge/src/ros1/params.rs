@@ -60,7 +60,7 @@ pub enum ParamError {
         /// The master's URI.
         master: String,
         /// The call's error.
-        source: RpcError,
+        source: Box<RpcError>,
     },
     /// More than [`MAX_PRIVATE_PARAMS`] parameters under the node's name.
     #[error("more than {MAX_PRIVATE_PARAMS} ROS parameters under {0}/: refusing to read them")]
@@ -75,14 +75,14 @@ pub enum ParamError {
     },
     /// The configuration file or the `--set` flags (read again around the parameters).
     #[error(transparent)]
-    File(#[from] ConfigError),
+    File(Box<ConfigError>),
     /// The parameters make the configuration invalid (each problem names its key).
     #[error("with the ROS private parameters {names}: {source}")]
     Invalid {
         /// The parameters applied, in order.
         names: String,
         /// The problems.
-        source: ConfigError,
+        source: Box<ConfigError>,
     },
     /// The parameter names no key, or its value does not fit the key.
     #[error("ROS parameter {name} (configuration key {key}): {message}")]
@@ -94,6 +94,12 @@ pub enum ParamError {
         /// What the configuration says, without the `--set` framing of its own messages.
         message: String,
     },
+}
+
+impl From<ConfigError> for ParamError {
+    fn from(e: ConfigError) -> Self {
+        ParamError::File(Box::new(e))
+    }
 }
 
 /// The configuration key of private parameter `param` of node `node` (both resolved, global
@@ -201,12 +207,12 @@ pub fn apply(cfg: &mut RunConfig, params: &[PrivateParam]) -> Result<(), ParamEr
         }
     }
     out.validate().map_err(|source| ParamError::Invalid {
+        source: Box::new(source),
         names: params
             .iter()
             .map(|p| p.name.as_str())
             .collect::<Vec<_>>()
             .join(", "),
-        source,
     })?;
     *cfg = out;
     Ok(())
@@ -286,7 +292,7 @@ pub fn fetch(master: &MasterClient, node: &str) -> Result<Vec<PrivateParam>, Par
     let failed = |source| ParamError::Master {
         node: node.to_string(),
         master: master.uri.clone(),
-        source,
+        source: Box::new(source),
     };
     let mut names: Vec<(String, String)> = master
         .get_param_names()

@@ -94,8 +94,7 @@ impl StatusSchedule {
             None => true,
             Some((at, last)) => {
                 let since = now - at;
-                since >= PERIOD_S
-                    || since < 0.0
+                !(0.0..PERIOD_S).contains(&since)
                     || (since >= MIN_INTERVAL_S && !same_state(last, status))
             }
         };

@@ -276,10 +276,7 @@ pub(super) fn private_params(
     let node = server.names.node_name();
     let mut out = match params::fetch(&server.master, node) {
         Ok(p) => p,
-        Err(ParamError::Master {
-            source: RpcError::Transport { .. },
-            ..
-        }) => {
+        Err(ParamError::Master { source, .. }) if matches!(*source, RpcError::Transport { .. }) => {
             tracing::info!(
                 master = %server.master.uri,
                 "ROS master not reachable: no ROS private parameters read"
