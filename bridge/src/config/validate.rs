@@ -130,7 +130,8 @@ pub(super) fn issues(c: &RunConfig) -> Vec<Issue> {
             "\"ros\" follows trajectories from ROS: set ros.enabled = true",
         );
     }
-    if !c.robot.urdf.as_os_str().is_empty() && !c.robot.urdf.is_file() {
+    if !c.robot.urdf.as_os_str().is_empty() && !c.robot_urdf_from_param() && !c.robot.urdf.is_file()
+    {
         k.fail(
             "robot.urdf",
             format!("no URDF file at `{}`", c.robot.urdf.display()),
