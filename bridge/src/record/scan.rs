@@ -32,7 +32,7 @@ use std::sync::Arc;
 use std::collections::BTreeMap;
 
 /// Default largest record (and largest decompressed chunk) accepted, bytes. Chunks of serocs
-/// recordings are ~256 KiB, so this only ever refuses hostile or corrupt lengths.
+/// recordings are at most `record.chunk_size_kib` (4 MiB by default), so this only ever refuses hostile or corrupt lengths.
 pub const MAX_RECORD_BYTES: usize = 64 * 1024 * 1024;
 
 /// Opcode + u64 length in front of every record.
