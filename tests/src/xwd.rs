@@ -259,7 +259,9 @@ mod tests {
     #[test]
     fn hostile_files_are_errors_naming_the_field() {
         let good = sample(true, true);
-        for cut in [0, 50, 99, 100, good.len() - 1] {
+        // The last row's padding (one pixel's room) is not needed; its last pixel is.
+        assert!(decode(&good[..good.len() - 4]).is_ok());
+        for cut in [0, 50, 99, 100, good.len() - 5] {
             assert!(
                 matches!(decode(&good[..cut]), Err(XwdError::Truncated { .. })),
                 "cut at {cut}"
