@@ -210,7 +210,9 @@ pub enum HumanSource {
 pub struct HumanConfig {
     /// `sim`, `ros`, `lcm` or `csv`. Default `sim`.
     pub source: HumanSource,
-    /// ROS topic of the wrist point (source `ros`). Default `/human/right_wrist`.
+    /// ROS topic of the wrist point (source `ros`). Default `human/right_wrist`: relative, so
+    /// it follows the node's namespace (`<node ns=...>`) and roslaunch remaps of
+    /// `human/right_wrist` apply to it, like `human/action` (an absolute default escaped both).
     pub topic: String,
     /// Frame the ROS wrist points are used in: points in another frame are transformed with
     /// the lab's `/tf` and `/tf_static`, and rejected only when no transform exists. Default
@@ -259,7 +261,7 @@ impl Default for HumanConfig {
         let cell = CellConfig::default();
         Self {
             source: HumanSource::Sim,
-            topic: "/human/right_wrist".into(),
+            topic: crate::ros1::human_input::WRIST_TOPIC.into(),
             frame: "base_link".into(),
             channel: crate::lcm::channel::HUMAN_INPUT.into(),
             csv: PathBuf::new(),
