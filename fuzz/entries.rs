@@ -78,6 +78,25 @@ pub(crate) mod lcm_eventlog {
     }
 }
 
+/// Calls `$check::<T>($data)` for every serocs LCM type (both LCM targets take the same list,
+/// so a new type is fuzzed by both once it is added here).
+macro_rules! for_each_serocs_type {
+    ($check:ident, $data:expr) => {
+        $check::<Vec3>($data);
+        $check::<HumanObservation>($data);
+        $check::<HumanState>($data);
+        $check::<Prediction>($data);
+        $check::<RobotState>($data);
+        $check::<RobotCommand>($data);
+        $check::<Plan>($data);
+        $check::<Safety>($data);
+        $check::<Timing>($data);
+        $check::<Faults>($data);
+        $check::<LinkHealth>($data);
+        $check::<HumanInput>($data);
+    };
+}
+
 /// Target `lcm_message`.
 pub(crate) mod lcm_message {
     use serocs_bridge::lcm::types::LcmType;
@@ -96,18 +115,7 @@ pub(crate) mod lcm_message {
 
     /// One input (see the target's description in fuzz_targets/lcm_message.rs).
     pub(crate) fn run(data: &[u8]) {
-        check::<Vec3>(data);
-        check::<HumanObservation>(data);
-        check::<HumanState>(data);
-        check::<Prediction>(data);
-        check::<RobotState>(data);
-        check::<RobotCommand>(data);
-        check::<Plan>(data);
-        check::<Safety>(data);
-        check::<Timing>(data);
-        check::<Faults>(data);
-        check::<LinkHealth>(data);
-        check::<HumanInput>(data);
+        for_each_serocs_type!(check, data);
     }
 }
 
@@ -160,18 +168,7 @@ pub(crate) mod lcm_ros1 {
 
     /// One input (see the target's description in fuzz_targets/lcm_ros1.rs).
     pub(crate) fn run(data: &[u8]) {
-        check::<Vec3>(data);
-        check::<HumanObservation>(data);
-        check::<HumanState>(data);
-        check::<Prediction>(data);
-        check::<RobotState>(data);
-        check::<RobotCommand>(data);
-        check::<Plan>(data);
-        check::<Safety>(data);
-        check::<Timing>(data);
-        check::<Faults>(data);
-        check::<LinkHealth>(data);
-        check::<HumanInput>(data);
+        for_each_serocs_type!(check, data);
     }
 }
 
